@@ -1,0 +1,151 @@
+#include "mirrorcap/calib/rig.h"
+
+#include <cmath>
+
+#include <nlohmann/json.hpp>
+
+#include "mirrorcap/calib/camera_model.h"
+#include "mirrorcap/common/atomic_file.h"
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+using nlohmann::json;
+
+std::array<double, 9> CameraIntrinsics::Packed() const {
+  return {fx, fy, cx, cy, dist[0], dist[1], dist[2], dist[3], dist[4]};
+}
+
+CameraIntrinsics CameraIntrinsics::FromPacked(const double* p) {
+  CameraIntrinsics c;
+  c.fx = p[0];
+  c.fy = p[1];
+  c.cx = p[2];
+  c.cy = p[3];
+  for (int i = 0; i < 5; ++i) c.dist[i] = p[4 + i];
+  return c;
+}
+
+Eigen::Vector3d MirrorPlane::Reflect(const Eigen::Vector3d& point_mm) const {
+  return point_mm - 2.0 * (normal.dot(point_mm) - d_mm) * normal;
+}
+
+MirrorPlane MirrorPlane::Canonical() const {
+  MirrorPlane p{normal.normalized(), d_mm / normal.norm()};
+  if (p.d_mm < 0) {
+    p.normal = -p.normal;
+    p.d_mm = -p.d_mm;
+  }
+  return p;
+}
+
+int Rig::ViewIndex(const std::string& name) const {
+  for (size_t i = 0; i < views.size(); ++i)
+    if (views[i].name == name) return static_cast<int>(i);
+  return -1;
+}
+
+std::optional<Eigen::Vector2d> Rig::Project(int view, const Eigen::Vector3d& point_mm) const {
+  const RigView& v = views.at(view);
+  Eigen::Vector3d p = v.mirror ? v.plane->Reflect(point_mm) : point_mm;
+  const auto intr = camera.Packed();
+  Eigen::Vector2d uv;
+  if (!ProjectCameraPoint(intr.data(), p.data(), uv.data())) return std::nullopt;
+  return uv;
+}
+
+namespace {
+
+double GetNumber(const json& j, const char* key, const std::string& ctx) {
+  Require(j.is_object() && j.contains(key) && j[key].is_number(), ctx,
+          std::string("field '") + key + "' must be a number");
+  double v = j[key].get<double>();
+  Require(std::isfinite(v), ctx, std::string("field '") + key + "' is not finite");
+  return v;
+}
+
+}  // namespace
+
+Rig RigFromJson(const json& j, const std::string& ctx) {
+  Rig rig;
+  Require(j.is_object(), ctx, "top level must be an object");
+  Require(j.contains("image_size") && j["image_size"].is_array() && j["image_size"].size() == 2 &&
+              j["image_size"][0].is_number_integer() && j["image_size"][1].is_number_integer(),
+          ctx, "field 'image_size' must be [W, H] integers");
+  rig.image_size = {j["image_size"][0].get<int>(), j["image_size"][1].get<int>()};
+  Require(rig.image_size.width > 0 && rig.image_size.height > 0, ctx,
+          "field 'image_size' must be positive");
+  Require(j.contains("camera") && j["camera"].is_object(), ctx, "field 'camera' is missing");
+  const json& cam = j["camera"];
+  const std::string cam_ctx = ctx + ": camera";
+  rig.camera.fx = GetNumber(cam, "fx", cam_ctx);
+  rig.camera.fy = GetNumber(cam, "fy", cam_ctx);
+  rig.camera.cx = GetNumber(cam, "cx", cam_ctx);
+  rig.camera.cy = GetNumber(cam, "cy", cam_ctx);
+  Require(rig.camera.fx > 0 && rig.camera.fy > 0, cam_ctx, "focal lengths must be positive");
+  Require(cam.contains("dist") && cam["dist"].is_array() && cam["dist"].size() == 5, cam_ctx,
+          "field 'dist' must be [k1, k2, p1, p2, k3]");
+  for (int i = 0; i < 5; ++i) {
+    Require(cam["dist"][i].is_number(), cam_ctx, "field 'dist' must hold numbers");
+    rig.camera.dist[i] = cam["dist"][i].get<double>();
+  }
+  Require(j.contains("views") && j["views"].is_array() && !j["views"].empty(), ctx,
+          "field 'views' must be a non-empty array");
+  for (size_t i = 0; i < j["views"].size(); ++i) {
+    const json& v = j["views"][i];
+    const std::string vctx = ctx + ": views[" + std::to_string(i) + "]";
+    Require(v.is_object() && v.contains("name") && v["name"].is_string(), vctx,
+            "field 'name' must be a string");
+    Require(v.contains("mirror") && v["mirror"].is_boolean(), vctx,
+            "field 'mirror' must be true or false");
+    RigView view;
+    view.name = v["name"].get<std::string>();
+    view.mirror = v["mirror"].get<bool>();
+    Require(rig.ViewIndex(view.name) < 0, vctx, "duplicate view name '" + view.name + "'");
+    if (view.mirror) {
+      Require(v.contains("plane") && v["plane"].is_object(), vctx,
+              "mirror view needs field 'plane'");
+      const json& p = v["plane"];
+      Require(p.contains("normal") && p["normal"].is_array() && p["normal"].size() == 3, vctx,
+              "field 'plane.normal' must be [nx, ny, nz]");
+      Eigen::Vector3d n;
+      for (int k = 0; k < 3; ++k) {
+        Require(p["normal"][k].is_number(), vctx, "field 'plane.normal' must hold numbers");
+        n[k] = p["normal"][k].get<double>();
+      }
+      Require(std::abs(n.norm() - 1.0) < 1e-3, vctx, "field 'plane.normal' must be a unit vector");
+      MirrorPlane plane{n, GetNumber(p, "d", vctx + ": plane")};
+      view.plane = plane.Canonical();
+    } else {
+      Require(!v.contains("plane"), vctx, "a non-mirror view has no 'plane'");
+    }
+    rig.views.push_back(view);
+  }
+  return rig;
+}
+
+Rig LoadRig(const std::filesystem::path& path) {
+  return RigFromJson(ReadJsonFile(path), path.string());
+}
+
+json RigToJson(const Rig& rig) {
+  json j;
+  j["image_size"] = {rig.image_size.width, rig.image_size.height};
+  j["camera"] = {{"fx", rig.camera.fx},
+                 {"fy", rig.camera.fy},
+                 {"cx", rig.camera.cx},
+                 {"cy", rig.camera.cy},
+                 {"dist", rig.camera.dist}};
+  json views = json::array();
+  for (const RigView& v : rig.views) {
+    json jv = {{"name", v.name}, {"mirror", v.mirror}};
+    if (v.mirror && v.plane) {
+      MirrorPlane p = v.plane->Canonical();
+      jv["plane"] = {{"normal", {p.normal.x(), p.normal.y(), p.normal.z()}}, {"d", p.d_mm}};
+    }
+    views.push_back(jv);
+  }
+  j["views"] = views;
+  return j;
+}
+
+}  // namespace mirrorcap

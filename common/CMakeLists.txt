@@ -1,0 +1,6 @@
+add_library(mirrorcap_common
+  src/atomic_file.cc
+  src/errors.cc
+)
+target_include_directories(mirrorcap_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mirrorcap_common PUBLIC nlohmann_json::nlohmann_json)
