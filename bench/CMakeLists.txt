@@ -6,4 +6,4 @@ function(mirrorcap_add_bench name)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 endfunction()
 
-mirrorcap_add_bench(bench_replay SOURCES bench_replay.cc LIBS mirrorcap_capture)
+mirrorcap_add_bench(bench_replay SOURCES bench_replay.cc LIBS mirrorcap_capture opencv_imgproc opencv_imgcodecs opencv_videoio)

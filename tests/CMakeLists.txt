@@ -14,5 +14,5 @@ function(mirrorcap_add_test name)
 endfunction()
 
 mirrorcap_add_test(common_test SOURCES common_test.cc LIBS mirrorcap_common)
-mirrorcap_add_test(rig_test SOURCES rig_test.cc LIBS mirrorcap_calib)
-mirrorcap_add_test(capture_test SOURCES capture_test.cc layout_test.cc LIBS mirrorcap_capture)
+mirrorcap_add_test(rig_test SOURCES rig_test.cc LIBS mirrorcap_calib opencv_calib3d nlohmann_json::nlohmann_json)
+mirrorcap_add_test(capture_test SOURCES capture_test.cc layout_test.cc LIBS mirrorcap_capture opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)

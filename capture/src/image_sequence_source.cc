@@ -1,0 +1,105 @@
+#include "image_sequence_source.h"
+
+#include <algorithm>
+#include <cctype>
+#include <map>
+#include <regex>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool IsImageExtension(std::string ext) {
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".tif" || ext == ".tiff";
+}
+
+struct Numbered {
+  long long number;
+  fs::path path;
+};
+
+}  // namespace
+
+ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOptions& options)
+    : folder_(folder), fps_(options.sequence_fps) {
+  Require(fps_ > 0, folder.string(), "sequence frame rate must be positive");
+  // Group image files by (prefix, extension); exactly one group may exist.
+  static const std::regex kNumbered(R"(^(.*?)(\d+)$)");
+  std::map<std::pair<std::string, std::string>, std::vector<Numbered>> groups;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(folder, ec)) {
+    if (!entry.is_regular_file()) continue;
+    const fs::path& p = entry.path();
+    if (!IsImageExtension(p.extension().string())) continue;
+    std::smatch m;
+    const std::string stem = p.stem().string();
+    if (!std::regex_match(stem, m, kNumbered)) {
+      throw InputError(p.string() + ": image file name has no frame number");
+    }
+    groups[{m[1].str(), p.extension().string()}].push_back({std::stoll(m[2].str()), p});
+  }
+  Require(!ec, folder.string(), "cannot list folder: " + ec.message());
+  Require(!groups.empty(), folder.string(), "no numbered PNG, JPEG or TIFF images in the folder");
+  if (groups.size() > 1) {
+    auto a = groups.begin(), b = std::next(groups.begin());
+    throw InputError(folder.string() + ": mixed image sequences in one folder ('" +
+                     a->first.first + "*" + a->first.second + "' and '" + b->first.first + "*" +
+                     b->first.second + "')");
+  }
+  std::vector<Numbered>& frames = groups.begin()->second;
+  std::sort(frames.begin(), frames.end(),
+            [](const Numbered& x, const Numbered& y) { return x.number < y.number; });
+  for (size_t i = 1; i < frames.size(); ++i) {
+    Require(frames[i].number != frames[i - 1].number, frames[i].path.string(),
+            "frame number " + std::to_string(frames[i].number) + " appears twice");
+    Require(frames[i].number == frames[i - 1].number + 1, folder.string(),
+            "frame " + std::to_string(frames[i - 1].number + 1) + " is missing (sequence jumps from " +
+                frames[i - 1].path.filename().string() + " to " +
+                frames[i].path.filename().string() + ")");
+  }
+  for (auto& f : frames) files_.push_back(std::move(f.path));
+  cv::Mat first = Load(0);
+  size_ = first.size();
+  depth_ = first.depth();
+}
+
+std::string ImageSequenceSource::Describe() const {
+  return folder_.string() + " (" + std::to_string(files_.size()) + " images)";
+}
+
+cv::Mat ImageSequenceSource::Load(int index) const {
+  const fs::path& file = files_.at(index);
+  cv::Mat image = cv::imread(file.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  if (image.empty()) {
+    throw InputError(file.string() + ": frame " + std::to_string(index) +
+                     " cannot be read (missing, truncated or not an image)");
+  }
+  if (image.depth() != CV_8U && image.depth() != CV_16U) {
+    throw InputError(file.string() + ": frame " + std::to_string(index) +
+                     " has an unsupported bit depth (8 or 16 bit expected)");
+  }
+  return image;
+}
+
+Frame ImageSequenceSource::Read(int index) {
+  Require(index >= 0 && index < FrameCount(), folder_.string(),
+          "frame " + std::to_string(index) + " is out of range (0.." +
+              std::to_string(FrameCount() - 1) + ")");
+  cv::Mat image = Load(index);
+  const std::string where = files_[index].string();
+  Require(image.size() == size_, where,
+          "frame " + std::to_string(index) + " is " + std::to_string(image.cols) + "x" +
+              std::to_string(image.rows) + ", the sequence is " + std::to_string(size_.width) +
+              "x" + std::to_string(size_.height));
+  Require(image.depth() == depth_, where,
+          "frame " + std::to_string(index) + " has a different bit depth from frame 0");
+  return {image, index, TimestampS(index)};
+}
+
+}  // namespace mirrorcap

@@ -1,0 +1,41 @@
+// mirrorcap: the headless front end over the MirrorCap core. Exit codes: 0 success, 2 bad
+// usage or input (one-line cause on stderr), 1 internal error.
+
+#include <cstdio>
+#include <exception>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include "commands.h"
+#include "mirrorcap/common/errors.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"MirrorCap: facial performance capture with a mirror rig"};
+  app.set_version_flag("--version", std::string("mirrorcap ") + MIRRORCAP_VERSION);
+  app.require_subcommand(1);
+  bool verbose = false;
+  app.add_flag("-v,--verbose", verbose, "More log output");
+
+  mirrorcap::cli::Runner run;
+  mirrorcap::cli::AddInfoCommand(app, run);
+  mirrorcap::cli::AddViewsCommand(app, run);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);  // prints help/version (0) or the usage error
+    return code == 0 ? 0 : 2;
+  }
+  spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::warn);
+  try {
+    run();
+    return 0;
+  } catch (const mirrorcap::InputError& e) {
+    std::fprintf(stderr, "mirrorcap: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "mirrorcap: internal error: %s\n", e.what());
+    return 1;
+  }
+}
