@@ -29,6 +29,8 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 add_subdirectory(common)
 add_subdirectory(capture)
 add_subdirectory(calib)
+add_subdirectory(tracking)
+add_subdirectory(reconstruction)
 add_subdirectory(fixtures)
 add_subdirectory(cli)
 

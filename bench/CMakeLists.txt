@@ -7,3 +7,7 @@ function(mirrorcap_add_bench name)
 endfunction()
 
 mirrorcap_add_bench(bench_replay SOURCES bench_replay.cc LIBS mirrorcap_capture opencv_imgproc opencv_imgcodecs opencv_videoio)
+
+foreach(area calib tracking trajectories details live)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/${area}_bench.cmake OPTIONAL)
+endforeach()

@@ -1,10 +1,13 @@
-# The headless front end: build/mirrorcap (a contract path).
-add_executable(mirrorcap
-  main.cc
-  commands.h
-  info_command.cc
-  views_command.cc
-)
+# The headless front end: build/mirrorcap (a contract path). Every <name>_command.cc here
+# registers one subcommand (see commands.h).
+file(GLOB command_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_command.cc)
+add_executable(mirrorcap main.cc ${command_sources})
 target_link_libraries(mirrorcap PRIVATE mirrorcap_capture CLI11::CLI11 spdlog::spdlog
-  opencv_imgcodecs nlohmann_json::nlohmann_json)
+  opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+# Module libraries the commands use, as each module exists.
+foreach(lib mirrorcap_calib mirrorcap_tracking mirrorcap_trajectories mirrorcap_details mirrorcap_live)
+  if(TARGET ${lib})
+    target_link_libraries(mirrorcap PRIVATE ${lib})
+  endif()
+endforeach()
 target_compile_definitions(mirrorcap PRIVATE MIRRORCAP_VERSION="${PROJECT_VERSION}")

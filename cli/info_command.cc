@@ -8,6 +8,8 @@
 
 namespace mirrorcap::cli {
 
+namespace {
+
 void AddInfoCommand(CLI::App& app, Runner& run) {
   struct Options {
     std::string input, layout;
@@ -40,5 +42,9 @@ void AddInfoCommand(CLI::App& app, Runner& run) {
     };
   });
 }
+
+}  // namespace
+
+MIRRORCAP_REGISTER_COMMAND(10, AddInfoCommand);
 
 }  // namespace mirrorcap::cli

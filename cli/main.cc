@@ -1,6 +1,7 @@
 // mirrorcap: the headless front end over the MirrorCap core. Exit codes: 0 success, 2 bad
 // usage or input (one-line cause on stderr), 1 internal error.
 
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 
@@ -10,6 +11,13 @@
 #include "commands.h"
 #include "mirrorcap/common/errors.h"
 
+namespace mirrorcap::cli {
+std::vector<std::pair<int, AddCommandFn>>& CommandRegistry() {
+  static std::vector<std::pair<int, AddCommandFn>> registry;
+  return registry;
+}
+}  // namespace mirrorcap::cli
+
 int main(int argc, char** argv) {
   CLI::App app{"MirrorCap: facial performance capture with a mirror rig"};
   app.set_version_flag("--version", std::string("mirrorcap ") + MIRRORCAP_VERSION);
@@ -18,8 +26,10 @@ int main(int argc, char** argv) {
   app.add_flag("-v,--verbose", verbose, "More log output");
 
   mirrorcap::cli::Runner run;
-  mirrorcap::cli::AddInfoCommand(app, run);
-  mirrorcap::cli::AddViewsCommand(app, run);
+  auto& registry = mirrorcap::cli::CommandRegistry();
+  std::stable_sort(registry.begin(), registry.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (const auto& [order, add] : registry) add(app, run);
 
   try {
     app.parse(argc, argv);

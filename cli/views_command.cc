@@ -41,6 +41,8 @@ cv::Mat Overlay(const cv::Mat& frame, const ViewLayout& layout) {
 
 }  // namespace
 
+namespace {
+
 void AddViewsCommand(CLI::App& app, Runner& run) {
   struct Options {
     std::string input, layout, out;
@@ -77,5 +79,9 @@ void AddViewsCommand(CLI::App& app, Runner& run) {
     };
   });
 }
+
+}  // namespace
+
+MIRRORCAP_REGISTER_COMMAND(20, AddViewsCommand);
 
 }  // namespace mirrorcap::cli

@@ -16,3 +16,8 @@ endfunction()
 mirrorcap_add_test(common_test SOURCES common_test.cc LIBS mirrorcap_common)
 mirrorcap_add_test(rig_test SOURCES rig_test.cc LIBS mirrorcap_calib opencv_calib3d nlohmann_json::nlohmann_json)
 mirrorcap_add_test(capture_test SOURCES capture_test.cc layout_test.cc LIBS mirrorcap_capture opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
+
+# Each module's own tests (one file per area, owned by that module's work).
+foreach(area sim calib tracking trajectories details live)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/${area}_tests.cmake OPTIONAL)
+endforeach()
