@@ -1,0 +1,67 @@
+#pragma once
+// 2D marker tracks: per marker, per view, per frame, a position in full-image pixels and a
+// status saying how far it can be trusted. tracks2d.csv (a contract, docs/tracking.md) is the
+// stored form: header `frame,view,marker,u_px,v_px,status`, one row per observation.
+// Thread-safety: value types, reentrant.
+
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace mirrorcap {
+
+enum class TrackStatus {
+  kTracked,       // detected and assigned with confidence
+  kManual,        // placed or confirmed by the operator (a keyframe)
+  kInterpolated,  // filled in a gap (linear or spline), not observed
+  kPredicted,     // predicted only (no detection accepted); position is a guess
+  kOccluded,      // not visible in this view (no position)
+  kLost,          // tracker gave up; needs a person
+  kAmbiguous,     // two or more candidates; needs a person
+  kJumped,        // accepted but moved implausibly far; needs a check
+};
+
+// Stable lower-case names used in tracks2d.csv: tracked, manual, interpolated, predicted,
+// occluded, lost, ambiguous, jumped.
+const char* TrackStatusName(TrackStatus status);
+std::optional<TrackStatus> ParseTrackStatus(const std::string& name);
+// True for statuses whose position is an observation good enough to reconstruct from
+// (tracked, manual). Interpolated points are usable only when the caller asks for them.
+bool IsObserved(TrackStatus status);
+
+struct Observation {
+  int frame = 0;
+  std::string view;    // layout view name: front, left, right
+  std::string marker;  // marker label, unique per session
+  double u_px = 0, v_px = 0;  // full-image pixels (meaningless when occluded/lost)
+  TrackStatus status = TrackStatus::kTracked;
+};
+
+// All observations of a take, with lookup by (frame, view, marker).
+class Tracks2D {
+ public:
+  void Set(const Observation& obs);  // inserts or replaces
+  void Erase(int frame, const std::string& view, const std::string& marker);
+  const Observation* Find(int frame, const std::string& view, const std::string& marker) const;
+  std::vector<Observation> All() const;  // sorted by frame, view, marker
+  std::vector<std::string> Markers() const;
+  std::vector<std::string> Views() const;
+  int FrameCount() const;  // 1 + the largest frame index, 0 if empty
+  bool empty() const { return rows_.empty(); }
+
+ private:
+  struct Key {
+    int frame;
+    std::string view, marker;
+    auto operator<=>(const Key&) const = default;
+  };
+  std::map<Key, Observation> rows_;
+};
+
+// tracks2d.csv; Load throws InputError naming the file and line.
+Tracks2D LoadTracks2D(const std::filesystem::path& path);
+void SaveTracks2D(const std::filesystem::path& path, const Tracks2D& tracks);  // atomic
+
+}  // namespace mirrorcap
