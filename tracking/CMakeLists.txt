@@ -1,1 +1,14 @@
-# (placeholder: filled by the module's work)
+# Tracking: marker detection, identity across views, frame-to-frame tracking, the correction
+# model (edits with undo/redo) and the session folder (docs/tracking.md).
+add_library(mirrorcap_tracking
+  src/tracks.cc
+  src/marker_color.cc
+  src/detector.cc
+  src/assignment.cc
+  src/association.cc
+  src/tracker.cc
+)
+target_include_directories(mirrorcap_tracking PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mirrorcap_tracking
+  PUBLIC mirrorcap_capture mirrorcap_calib opencv_core
+  PRIVATE opencv_imgproc opencv_video opencv_calib3d nlohmann_json::nlohmann_json)

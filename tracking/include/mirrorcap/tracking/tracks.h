@@ -21,15 +21,21 @@ enum class TrackStatus {
   kLost,          // tracker gave up; needs a person
   kAmbiguous,     // two or more candidates; needs a person
   kJumped,        // accepted but moved implausibly far; needs a check
+  kPartial,       // detected but partly hidden or clipped (area/shape off): centre biased;
+                  // needs a check (added by the tracking work; csv name "partial")
 };
 
 // Stable lower-case names used in tracks2d.csv: tracked, manual, interpolated, predicted,
-// occluded, lost, ambiguous, jumped.
+// occluded, lost, ambiguous, jumped, partial.
 const char* TrackStatusName(TrackStatus status);
 std::optional<TrackStatus> ParseTrackStatus(const std::string& name);
 // True for statuses whose position is an observation good enough to reconstruct from
 // (tracked, manual). Interpolated points are usable only when the caller asks for them.
 bool IsObserved(TrackStatus status);
+// True for statuses that need a person (predicted, lost, ambiguous, jumped, partial).
+bool NeedsReview(TrackStatus status);
+// True for statuses whose (u_px, v_px) is meaningful (everything except occluded and lost).
+bool HasPosition(TrackStatus status);
 
 struct Observation {
   int frame = 0;
@@ -49,6 +55,9 @@ class Tracks2D {
   std::vector<std::string> Markers() const;
   std::vector<std::string> Views() const;
   int FrameCount() const;  // 1 + the largest frame index, 0 if empty
+  std::vector<Observation> AtFrame(int frame) const;  // sorted by view, marker
+  size_t size() const { return rows_.size(); }
+  bool operator==(const Tracks2D& other) const;  // same keys, positions and statuses
   bool empty() const { return rows_.empty(); }
 
  private:
@@ -63,5 +72,19 @@ class Tracks2D {
 // tracks2d.csv; Load throws InputError naming the file and line.
 Tracks2D LoadTracks2D(const std::filesystem::path& path);
 void SaveTracks2D(const std::filesystem::path& path, const Tracks2D& tracks);  // atomic
+// The csv text SaveTracks2D writes (header and rows, '\n' line ends, %.4f positions).
+std::string Tracks2DToCsv(const Tracks2D& tracks);
+Tracks2D Tracks2DFromCsv(const std::string& text, const std::string& context);
+
+// The paper's 2D case: per frame, the difference vector of each marker to its position in
+// the neutral frame, in one view. Only frames where both positions are observed (or
+// interpolated, if `use_interpolated`) give a vector.
+struct DifferenceVector {
+  int frame = 0;
+  std::string marker;
+  double du_px = 0, dv_px = 0;  // position(frame) - position(neutral), full-image px
+};
+std::vector<DifferenceVector> DifferenceVectors(const Tracks2D& tracks, const std::string& view,
+                                                int neutral_frame, bool use_interpolated = true);
 
 }  // namespace mirrorcap

@@ -1,0 +1,177 @@
+// Marker colours and detection: parsing (and its errors), the click helper, and centre
+// accuracy against exact synthetic truth compared with a plain intensity-weighted centroid.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <gtest/gtest.h>
+
+#include "mirrorcap/common/errors.h"
+#include "mirrorcap/tracking/detector.h"
+#include "mirrorcap/tracking/marker_color.h"
+#include "tracking_synth.h"
+
+using namespace mirrorcap;
+
+namespace {
+
+struct Errors {
+  std::vector<double> err;
+  int truth = 0, found = 0;
+  double Median() const {
+    auto e = err;
+    std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+    return e[e.size() / 2];
+  }
+  double Rms() const {
+    double s = 0;
+    for (double x : err) s += x * x;
+    return std::sqrt(s / err.size());
+  }
+};
+
+Errors Measure(const synth::SynthScene& scene, CentroidMethod method, int frames) {
+  DetectorOptions opt;
+  opt.centroid = method;
+  MarkerDetector det(scene.layout, opt);
+  Errors e;
+  for (int f = 0; f < frames; ++f) {
+    const double t = f * 3.0;
+    const cv::Mat img = scene.Render(t, f);
+    const auto truth = scene.Truth(t);
+    const auto dets = det.Detect(img);
+    for (size_t v = 0; v < scene.layout.views.size(); ++v) {
+      for (size_t k = 0; k < scene.dirs.size(); ++k) {
+        if (!truth.visible[v][k]) continue;
+        ++e.truth;
+        const cv::Point2d p = truth.px[v][k];
+        double best = 1e9;
+        for (const Detection& d : dets[v]) best = std::min(best, std::hypot(d.u_px - p.x, d.v_px - p.y));
+        if (best < 1.5) {
+          ++e.found;
+          e.err.push_back(best);
+        }
+      }
+    }
+  }
+  return e;
+}
+
+}  // namespace
+
+TEST(MarkerColor, NamesAndHsvForms) {
+  for (const std::string& n : MarkerColorNames()) {
+    HsvRange r = ParseMarkerColor(n, "--marker-color");
+    std::string why;
+    EXPECT_TRUE(r.Check(&why)) << n << ": " << why;
+  }
+  HsvRange g = ParseMarkerColor("Green", "x");
+  EXPECT_TRUE(g.ContainsBgr({30, 184, 36}));    // the fixture's green marker
+  EXPECT_FALSE(g.ContainsBgr({128, 158, 217}));  // skin
+  EXPECT_FALSE(g.ContainsBgr({40, 40, 40}));     // mirror frame
+  HsvRange red = ParseMarkerColor("hsv:340-20,40-100,15-100", "x");
+  EXPECT_TRUE(red.ContainsBgr({20, 10, 200}));
+  EXPECT_FALSE(red.ContainsBgr({20, 200, 20}));
+  EXPECT_EQ(ParseMarkerColor(red.ToString(), "x").ToString(), red.ToString());
+}
+
+TEST(MarkerColor, RejectsBadText) {
+  for (const char* bad : {"chartreuse", "hsv:", "hsv:10-20,30-40", "hsv:10-20,30-40,50",
+                          "hsv:10-20,50-40,10-100", "hsv:a-b,1-2,3-4", "hsv:0-400,10-100,10-100",
+                          "hsv:10-10,10-100,10-100"}) {
+    try {
+      ParseMarkerColor(bad, "--marker-color");
+      ADD_FAILURE() << "accepted " << bad;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--marker-color"), std::string::npos) << e.what();
+    }
+  }
+}
+
+TEST(MarkerColor, ProposesRangeFromClickedMarker) {
+  synth::SynthScene scene(20, true);
+  const cv::Mat img = scene.Render(0, 1);
+  const auto truth = scene.Truth(0);
+  const int front = scene.layout.ViewIndex("front");
+  int k = 0;
+  while (!truth.visible[front][k]) ++k;
+  // Click 2 px off the centre: the helper starts from the most saturated pixel nearby.
+  ColorProposal p = ProposeMarkerColor(img, truth.px[front][k] + cv::Point2d(2, 1));
+  ASSERT_TRUE(p.ok) << p.message;
+  EXPECT_NEAR(p.hue_deg, 118, 8);
+  // The proposal finds (nearly) all visible markers, like the named colour does.
+  DetectorOptions opt;
+  opt.color = p.range;
+  MarkerDetector det(scene.layout, opt);
+  const auto dets = det.Detect(img);
+  int visible = 0, found = 0;
+  for (size_t v = 0; v < dets.size(); ++v)
+    for (size_t i = 0; i < scene.dirs.size(); ++i) {
+      if (!truth.visible[v][i]) continue;
+      ++visible;
+      for (const Detection& d : dets[v])
+        if (std::hypot(d.u_px - truth.px[v][i].x, d.v_px - truth.px[v][i].y) < 1.5) { ++found; break; }
+    }
+  EXPECT_EQ(found, visible);
+  // On skin or outside the image it says no.
+  EXPECT_FALSE(ProposeMarkerColor(img, {-5, 3}).ok);
+  EXPECT_FALSE(ProposeMarkerColor(img, {640, 700}, 3).ok);
+}
+
+TEST(Detector, RejectsBadOptions) {
+  synth::SynthScene scene(5, true);
+  DetectorOptions o;
+  o.min_area_px = 0;
+  EXPECT_THROW(MarkerDetector(scene.layout, o), InputError);
+  o = {};
+  o.min_roundness = 2;
+  EXPECT_THROW(MarkerDetector(scene.layout, o), InputError);
+  o = {};
+  MarkerDetector det(scene.layout, o);
+  EXPECT_THROW(det.Detect(cv::Mat(100, 100, CV_8UC3)), InputError);
+  EXPECT_THROW(det.Detect(cv::Mat(720, 1280, CV_8UC1)), InputError);
+}
+
+TEST(Detector, SubPixelCentresBeatPlainCentroid) {
+  synth::SynthScene scene(60, true);
+  const Errors cov = Measure(scene, CentroidMethod::kCoverage, 6);
+  const Errors plain = Measure(scene, CentroidMethod::kIntensity, 6);
+  ASSERT_GT(cov.truth, 200);
+  std::printf("[ figures ] coverage-weighted: median %.3f px, RMS %.3f px, recall %d/%d\n",
+              cov.Median(), cov.Rms(), cov.found, cov.truth);
+  std::printf("[ figures ] plain intensity-weighted centroid: median %.3f px, RMS %.3f px, recall %d/%d\n",
+              plain.Median(), plain.Rms(), plain.found, plain.truth);
+  EXPECT_GE(cov.found, 0.99 * cov.truth);
+  EXPECT_LT(cov.Median(), 0.15);
+  EXPECT_LT(cov.Rms(), 0.25);
+  EXPECT_LT(cov.Median(), plain.Median());
+}
+
+TEST(Detector, PartialAtViewBorderAndSnap) {
+  synth::SynthScene scene(60, true);
+  const cv::Mat img = scene.Render(0, 3);
+  const auto truth = scene.Truth(0);
+  MarkerDetector det(scene.layout, {});
+  const auto dets = det.Detect(img);
+  const int front = scene.layout.ViewIndex("front");
+  // Snap: a click 3 px off a visible marker returns its centre.
+  int k = 0;
+  while (!truth.visible[front][k]) ++k;
+  auto snap = det.DetectNear(img, front, truth.px[front][k] + cv::Point2d(3, -2), 6);
+  ASSERT_TRUE(snap.has_value());
+  EXPECT_LT(std::hypot(snap->u_px - truth.px[front][k].x, snap->v_px - truth.px[front][k].y), 0.3);
+  EXPECT_FALSE(det.DetectNear(img, front, {490, 30}, 4).has_value());
+  // Any detection whose blob reaches the polygon edge is flagged partial.
+  for (size_t v = 0; v < dets.size(); ++v)
+    for (const Detection& d : dets[v]) {
+      const auto& poly = scene.layout.views[v].polygon;
+      const double edge = std::min({d.u_px - poly[0].x, poly[1].x - d.u_px, d.v_px - poly[0].y, poly[2].y - d.v_px});
+      if (edge < d.minor_px - 1.0) {
+        EXPECT_TRUE(d.partial) << "view " << v << " at " << d.u_px << "," << d.v_px;
+      }
+      if (edge > d.major_px + 3.0) {
+        EXPECT_FALSE(d.partial) << "view " << v << " at " << d.u_px << "," << d.v_px;
+      }
+    }
+}

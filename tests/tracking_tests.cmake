@@ -1,0 +1,5 @@
+# Tracking tests (owned by the tracking work).
+mirrorcap_add_test(tracking_test
+  SOURCES
+    ${CMAKE_CURRENT_LIST_DIR}/tracking_detect_test.cc
+  LIBS mirrorcap_tracking opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)

@@ -1,0 +1,76 @@
+#pragma once
+// Identity across views with the calibrated rig's reflection model.
+//
+// A pixel of view `v` defines a physical ray: the camera ray of that pixel, reflected across
+// the mirror plane for a mirror view (the reflection is its own inverse). The epipolar curve
+// of a front-view marker in a mirror view is the projection of that ray's points (a curve,
+// not a line, because of lens distortion). Association of the neutral frame's detections pairs
+// each front marker with at most one detection per mirror view: candidates within the
+// epipolar tolerance whose triangulated point is in front of the camera and the mirror,
+// disambiguated by depth consistency with the unambiguous neighbours, solved as a gated
+// assignment; pairs with a close second candidate are reported as ambiguous.
+// Thread-safety: free functions, reentrant.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core/types.hpp>
+
+#include "mirrorcap/calib/rig.h"
+
+namespace mirrorcap {
+
+struct Ray3d {
+  Eigen::Vector3d origin_mm = Eigen::Vector3d::Zero();  // camera frame
+  Eigen::Vector3d dir = Eigen::Vector3d::UnitZ();       // unit, pointing into the scene
+};
+
+// The physical ray seen at full-image pixel `px` in view `view` of `rig`.
+Ray3d PixelRay3d(const Rig& rig, int view, cv::Point2d px);
+
+// Projections into view `to_view` of the points of the ray of `px` in `from_view` at camera
+// depths (z of the unreflected ray point) from `near_mm` to `far_mm`; points behind the
+// (virtual) camera are skipped. For drawing, and for DistanceToCurve.
+std::vector<cv::Point2d> EpipolarCurve(const Rig& rig, int from_view, cv::Point2d px,
+                                       int to_view, double near_mm = 150,
+                                       double far_mm = 2000, int samples = 96);
+double DistanceToCurve(const std::vector<cv::Point2d>& curve, cv::Point2d p);  // px
+
+// Least-squares (midpoint) intersection of two or more rays; nullopt if they are parallel.
+std::optional<Eigen::Vector3d> TriangulateRays(const std::vector<Ray3d>& rays);
+
+// Triangulates a marker from its pixels in two or more views; also returns the largest
+// reprojection error over those views (px).
+struct Triangulation {
+  Eigen::Vector3d point_mm = Eigen::Vector3d::Zero();
+  double max_error_px = 0;
+};
+std::optional<Triangulation> TriangulatePixels(const Rig& rig, const std::vector<int>& views,
+                                               const std::vector<cv::Point2d>& pixels);
+
+struct AssociationOptions {
+  double epipolar_tol_px = 2.5;   // largest reprojection error of a front/mirror pair, px
+  double depth_tol_mm = 30;       // expected depth difference between neighbouring markers, mm
+  double near_mm = 150;           // nearest plausible marker depth, mm
+  double far_mm = 3000;           // farthest plausible marker depth, mm
+  double ambiguity_margin = 1.0;  // a second candidate within this much normalised cost of the
+                                  // chosen one makes the pair ambiguous, unitless
+  bool Check(std::string* why) const;
+};
+
+// Result of associating one mirror view with the front view.
+struct ViewAssociation {
+  std::vector<int> front_to_mirror;  // per front detection: mirror detection index or -1
+  std::vector<bool> ambiguous;       // per front detection: a close second candidate exists
+  std::vector<int> unmatched_mirror; // mirror detections with no front partner
+};
+
+// Pairs `front` pixels (view `front_view`) with `mirror` pixels (view `mirror_view`).
+ViewAssociation AssociateViews(const Rig& rig, int front_view,
+                               const std::vector<cv::Point2d>& front, int mirror_view,
+                               const std::vector<cv::Point2d>& mirror,
+                               const AssociationOptions& options);
+
+}  // namespace mirrorcap

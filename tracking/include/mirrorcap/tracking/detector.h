@@ -1,0 +1,92 @@
+#pragma once
+// Coloured-marker detection in every view of a frame: colour gate (HSV range), connected
+// components, size / roundness / fill gates, and sub-pixel centres.
+//
+// Centres (CentroidMethod::kCoverage, the default) are coverage-weighted: each pixel near a
+// blob gets its estimated marker coverage in [0, 1] from its colour, measured along the
+// marker-minus-background colour axis with the background fitted as a plane (the face's
+// shading) on a ring around the blob. Anti-aliased rims then count in proportion, and a shading
+// gradient does not pull the centre. kIntensity is the plain intensity-weighted centroid of the
+// thresholded blob (kept as the reference the accuracy tests compare with).
+// Blobs that touch the view polygon's border are marked `partial` (their centres are biased).
+// Thread-safety: a MarkerDetector is immutable after construction except for the auto scan
+// step it settles on during its first Detect call; use one per thread.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+#include <opencv2/core/types.hpp>
+
+#include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/tracking/marker_color.h"
+
+namespace mirrorcap {
+
+enum class CentroidMethod { kCoverage, kIntensity };
+
+struct DetectorOptions {
+  HsvRange color;               // marker colour (default: green)
+  double min_area_px = 3;       // smallest blob core, px^2
+  double max_area_px = 4000;    // largest blob core, px^2
+  double min_roundness = 0.2;   // minor / major axis of the blob's moment ellipse (grazing
+                                // mirror views flatten dots a lot), unitless
+  double min_fill = 0.45;       // core area / moment-ellipse area, unitless (1 = solid ellipse)
+  int scan_step_px = 0;         // coarse scan stride, px: 1 every pixel, 2 every other; 0 = auto
+                                // (full resolution on the first frame, then 2 if every dot's
+                                // core is at least 20 px^2)
+  int border_margin_px = 1;     // blobs within this of a view's border are partial, px
+  CentroidMethod centroid = CentroidMethod::kCoverage;
+
+  bool Check(std::string* why) const;
+};
+
+struct Detection {
+  double u_px = 0, v_px = 0;       // sub-pixel centre, full-image px
+  double area_px = 0;              // coverage-weighted area, px^2
+  double core_area_px = 0;         // pixels inside the colour range, px^2
+  double major_px = 0, minor_px = 0;  // semi-axes of the moment ellipse, px
+  double roundness = 0;            // minor / major, unitless
+  bool partial = false;            // touches the view border: centre biased
+};
+
+class MarkerDetector {
+ public:
+  // Throws InputError if `options` fail Check().
+  MarkerDetector(const ViewLayout& layout, const DetectorOptions& options);
+
+  const ViewLayout& layout() const { return layout_; }
+  const DetectorOptions& options() const { return options_; }
+  int scan_step_px() const { return step_; }  // the stride in use (after auto settles)
+
+  // Detections per view (index as in the layout), each list sorted by v then u.
+  std::vector<std::vector<Detection>> Detect(const cv::Mat& frame_bgr);
+  std::vector<Detection> DetectView(const cv::Mat& frame_bgr, int view);
+  // The blob nearest `px` within `radius_px` in view `view` (full resolution), if any: the
+  // GUI's "snap to marker" and the tracker's local re-search.
+  std::optional<Detection> DetectNear(const cv::Mat& frame_bgr, int view, cv::Point2d px,
+                                      double radius_px) const;
+
+ private:
+  struct ViewData {
+    cv::Rect roi;
+    cv::Mat mask;    // CV_8U over roi, 255 inside the polygon
+    cv::Mat inner;   // mask eroded by border_margin_px
+  };
+  // Detects the blobs whose core lies in `win` (full-image px) of view `view`.
+  void DetectInWindow(const cv::Mat& frame, int view, const cv::Rect& win,
+                      const cv::Rect& accept, std::vector<Detection>* out) const;
+  bool InColor(const cv::Vec3b& p) const {
+    return lut_[((p[0] >> 2) << 12) | ((p[1] >> 2) << 6) | (p[2] >> 2)] != 0;
+  }
+
+  ViewLayout layout_;
+  DetectorOptions options_;
+  int step_ = 1;
+  bool auto_step_ = false;
+  std::vector<ViewData> views_;
+  std::vector<unsigned char> lut_;  // 6 bits per channel, B G R order
+};
+
+}  // namespace mirrorcap

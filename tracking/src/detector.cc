@@ -1,0 +1,339 @@
+#include "mirrorcap/tracking/detector.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+
+bool DetectorOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  std::string cwhy;
+  if (!color.Check(&cwhy)) return fail("color: " + cwhy);
+  if (!(min_area_px >= 1 && max_area_px > min_area_px))
+    return fail("min_area_px must be >= 1 and below max_area_px");
+  if (!(min_roundness >= 0 && min_roundness <= 1)) return fail("min_roundness must be in [0, 1]");
+  if (!(min_fill >= 0 && min_fill <= 1)) return fail("min_fill must be in [0, 1]");
+  if (scan_step_px < 0 || scan_step_px > 4) return fail("scan_step_px must be 0 (auto) .. 4");
+  if (border_margin_px < 0 || border_margin_px > 20) return fail("border_margin_px must be 0..20");
+  return true;
+}
+
+MarkerDetector::MarkerDetector(const ViewLayout& layout, const DetectorOptions& options)
+    : layout_(layout), options_(options) {
+  std::string why;
+  Require(options_.Check(&why), "detector options", why);
+  Require(ValidateLayout(layout_, &why), "layout", why);
+  step_ = options_.scan_step_px == 0 ? 1 : options_.scan_step_px;
+  auto_step_ = options_.scan_step_px == 0;
+  lut_.assign(64 * 64 * 64, 0);
+  for (int b = 0; b < 64; ++b)
+    for (int g = 0; g < 64; ++g)
+      for (int r = 0; r < 64; ++r) {
+        const cv::Vec3b p(static_cast<uchar>(b * 4 + 2), static_cast<uchar>(g * 4 + 2),
+                          static_cast<uchar>(r * 4 + 2));
+        lut_[(b << 12) | (g << 6) | r] = options_.color.ContainsBgr(p) ? 1 : 0;
+      }
+  const cv::Rect image(0, 0, layout_.image_size.width, layout_.image_size.height);
+  for (int v = 0; v < static_cast<int>(layout_.views.size()); ++v) {
+    ViewData d;
+    cv::Mat full = ViewMask(layout_, v);
+    std::vector<cv::Point> pts;
+    cv::findNonZero(full, pts);
+    d.roi = cv::boundingRect(pts) & image;
+    d.mask = full(d.roi).clone();
+    // Pixels near the polygon edge (or the image edge) do not count as "inner".
+    cv::Mat padded;
+    cv::copyMakeBorder(full, padded, 1, 1, 1, 1, cv::BORDER_CONSTANT, cv::Scalar(0));
+    const int k = 2 * (options_.border_margin_px + 1) + 1;
+    cv::erode(padded, padded, cv::getStructuringElement(cv::MORPH_RECT, {k, k}));
+    d.inner = padded(cv::Rect(d.roi.x + 1, d.roi.y + 1, d.roi.width, d.roi.height)).clone();
+    views_.push_back(std::move(d));
+  }
+}
+
+std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame) {
+  std::vector<std::vector<Detection>> out(views_.size());
+  for (size_t v = 0; v < views_.size(); ++v) out[v] = DetectView(frame, static_cast<int>(v));
+  if (auto_step_) {
+    // Settle the stride once: every other pixel finds a dot whose core has >= 20 px.
+    double smallest = 1e9;
+    size_t n = 0;
+    for (const auto& view : out)
+      for (const Detection& d : view) {
+        smallest = std::min(smallest, d.core_area_px);
+        ++n;
+      }
+    step_ = (n > 0 && smallest >= 20) ? 2 : 1;
+    auto_step_ = false;
+  }
+  return out;
+}
+
+std::vector<Detection> MarkerDetector::DetectView(const cv::Mat& frame, int view) {
+  Require(frame.type() == CV_8UC3, "frame", "marker detection needs 8-bit BGR frames");
+  Require(frame.size() == layout_.image_size, "frame",
+          "size does not match the layout's image_size");
+  const ViewData& vd = views_.at(view);
+  const int s = step_;
+  const int cw = (vd.roi.width + s - 1) / s, ch = (vd.roi.height + s - 1) / s;
+  cv::Mat coarse(ch, cw, CV_8U);
+  for (int cy = 0; cy < ch; ++cy) {
+    const int y = cy * s;
+    const cv::Vec3b* row = frame.ptr<cv::Vec3b>(vd.roi.y + y) + vd.roi.x;
+    const uchar* mrow = vd.mask.ptr<uchar>(y);
+    uchar* crow = coarse.ptr<uchar>(cy);
+    for (int cx = 0; cx < cw; ++cx) {
+      const int x = cx * s;
+      crow[cx] = (mrow[x] && InColor(row[x])) ? 255 : 0;
+    }
+  }
+  cv::Mat labels;
+  const int n = cv::connectedComponents(coarse, labels, 8, CV_32S);
+  std::vector<Detection> out;
+  if (n <= 1) return out;
+  std::vector<cv::Vec4i> box(n, cv::Vec4i(INT32_MAX, INT32_MAX, -1, -1));  // x0 y0 x1 y1
+  for (int cy = 0; cy < ch; ++cy) {
+    const int* lrow = labels.ptr<int>(cy);
+    for (int cx = 0; cx < cw; ++cx) {
+      const int l = lrow[cx];
+      if (!l) continue;
+      cv::Vec4i& b = box[l];
+      b[0] = std::min(b[0], cx);
+      b[1] = std::min(b[1], cy);
+      b[2] = std::max(b[2], cx);
+      b[3] = std::max(b[3], cy);
+    }
+  }
+  const int pad = 5 + s;
+  for (int l = 1; l < n; ++l) {
+    const cv::Vec4i& b = box[l];
+    const cv::Rect coarse_full(vd.roi.x + b[0] * s, vd.roi.y + b[1] * s, (b[2] - b[0] + 1) * s,
+                               (b[3] - b[1] + 1) * s);
+    const cv::Rect win(coarse_full.x - pad, coarse_full.y - pad, coarse_full.width + 2 * pad,
+                       coarse_full.height + 2 * pad);
+    const cv::Rect accept(coarse_full.x - s, coarse_full.y - s, coarse_full.width + 2 * s,
+                          coarse_full.height + 2 * s);
+    DetectInWindow(frame, view, win, accept, &out);
+  }
+  // Windows of neighbouring blobs can overlap: keep one detection per blob.
+  std::sort(out.begin(), out.end(), [](const Detection& a, const Detection& b) {
+    return a.v_px != b.v_px ? a.v_px < b.v_px : a.u_px < b.u_px;
+  });
+  std::vector<Detection> unique;
+  for (const Detection& d : out) {
+    bool dup = false;
+    for (auto it = unique.rbegin(); it != unique.rend() && d.v_px - it->v_px < 0.5; ++it)
+      if (std::abs(it->u_px - d.u_px) < 0.5) dup = true;
+    if (!dup) unique.push_back(d);
+  }
+  return unique;
+}
+
+std::optional<Detection> MarkerDetector::DetectNear(const cv::Mat& frame, int view,
+                                                    cv::Point2d px, double radius_px) const {
+  Require(frame.type() == CV_8UC3 && frame.size() == layout_.image_size, "frame",
+          "marker detection needs 8-bit BGR frames of the layout's size");
+  const int r = static_cast<int>(std::ceil(radius_px));
+  const cv::Rect accept(cvFloor(px.x) - r, cvFloor(px.y) - r, 2 * r + 2, 2 * r + 2);
+  // The window is wider than the accept region so a blob centred inside is seen whole.
+  const int grow = std::max(8, r);
+  const cv::Rect win(accept.x - grow, accept.y - grow, accept.width + 2 * grow,
+                     accept.height + 2 * grow);
+  std::vector<Detection> found;
+  DetectInWindow(frame, view, win, accept, &found);
+  std::optional<Detection> best;
+  double best_d = radius_px;
+  for (const Detection& d : found) {
+    const double dist = std::hypot(d.u_px - px.x, d.v_px - px.y);
+    if (dist <= best_d) {
+      best_d = dist;
+      best = d;
+    }
+  }
+  return best;
+}
+
+void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Rect& win_in,
+                                    const cv::Rect& accept, std::vector<Detection>* out) const {
+  const ViewData& vd = views_.at(view);
+  const cv::Rect win = win_in & vd.roi;
+  if (win.width < 2 || win.height < 2) return;
+  const int ox = win.x - vd.roi.x, oy = win.y - vd.roi.y;  // window origin in roi coords
+  cv::Mat core(win.size(), CV_8U);
+  for (int y = 0; y < win.height; ++y) {
+    const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+    const uchar* mrow = vd.mask.ptr<uchar>(oy + y) + ox;
+    uchar* crow = core.ptr<uchar>(y);
+    for (int x = 0; x < win.width; ++x) crow[x] = (mrow[x] && InColor(row[x])) ? 255 : 0;
+  }
+  cv::Mat lab, stats, cents;
+  const int n = cv::connectedComponentsWithStats(core, lab, stats, cents, 8, CV_32S);
+  for (int i = 1; i < n; ++i) {
+    const int area = stats.at<int>(i, cv::CC_STAT_AREA);
+    if (area < options_.min_area_px || area > options_.max_area_px) continue;
+    const cv::Point2d c0(cents.at<double>(i, 0) + win.x, cents.at<double>(i, 1) + win.y);
+    if (!accept.contains(cv::Point(cvFloor(c0.x), cvFloor(c0.y)))) continue;
+    const cv::Rect cb(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP),
+                      stats.at<int>(i, cv::CC_STAT_WIDTH), stats.at<int>(i, cv::CC_STAT_HEIGHT));
+    // Shape of the core: second moments give the ellipse; partial if near the view border.
+    double sxx = 0, syy = 0, sxy = 0;
+    bool partial = false;
+    double core_v = 0, core_vx = 0, core_vy = 0;
+    cv::Vec3d core_sum(0, 0, 0);
+    for (int y = cb.y; y < cb.br().y; ++y) {
+      const int* lrow = lab.ptr<int>(y);
+      const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+      const uchar* irow = vd.inner.ptr<uchar>(oy + y) + ox;
+      for (int x = cb.x; x < cb.br().x; ++x) {
+        if (lrow[x] != i) continue;
+        const double dx = x + win.x - c0.x, dy = y + win.y - c0.y;
+        sxx += dx * dx;
+        syy += dy * dy;
+        sxy += dx * dy;
+        if (!irow[x]) partial = true;
+        const cv::Vec3b p = row[x];
+        const double vmax = std::max({p[0], p[1], p[2]});
+        core_v += vmax;
+        core_vx += vmax * (x + win.x);
+        core_vy += vmax * (y + win.y);
+        core_sum += cv::Vec3d(p[0], p[1], p[2]);
+      }
+    }
+    sxx /= area;
+    syy /= area;
+    sxy /= area;
+    const double tr = sxx + syy, det = sxx * syy - sxy * sxy;
+    const double disc = std::sqrt(std::max(0.0, tr * tr / 4 - det));
+    const double l1 = tr / 2 + disc, l2 = std::max(1e-9, tr / 2 - disc);
+    // A solid ellipse with semi-axes a, b has second moments a^2/4, b^2/4; add the pixel's own
+    // 1/12 so single-pixel-wide blobs are not judged degenerate.
+    const double a = 2 * std::sqrt(l1 + 1.0 / 12), b = 2 * std::sqrt(l2 + 1.0 / 12);
+    const double roundness = b / a;
+    const double fill = area / (CV_PI * a * b);
+    if (roundness < options_.min_roundness || fill < options_.min_fill) continue;
+
+    Detection d;
+    d.core_area_px = area;
+    d.major_px = a;
+    d.minor_px = b;
+    d.roundness = roundness;
+    d.partial = partial;
+    if (options_.centroid == CentroidMethod::kIntensity || core_v <= 0) {
+      d.u_px = core_vx / core_v;
+      d.v_px = core_vy / core_v;
+      d.area_px = area;
+      out->push_back(d);
+      continue;
+    }
+    // Coverage weights. Inner region: core box + 2 px; background ring: box + 4 px minus that.
+    // Pixels of other blobs (and their 1-px rims) are left out of both.
+    const cv::Rect r2 = cv::Rect(cb.x - 2, cb.y - 2, cb.width + 4, cb.height + 4) &
+                        cv::Rect(0, 0, win.width, win.height);
+    const cv::Rect r4 = cv::Rect(cb.x - 4, cb.y - 4, cb.width + 8, cb.height + 8) &
+                        cv::Rect(0, 0, win.width, win.height);
+    auto other_blob = [&](int x, int y) {
+      for (int yy = std::max(0, y - 1); yy <= std::min(win.height - 1, y + 1); ++yy) {
+        const int* lrow = lab.ptr<int>(yy);
+        for (int xx = std::max(0, x - 1); xx <= std::min(win.width - 1, x + 1); ++xx)
+          if (lrow[xx] != 0 && lrow[xx] != i) return true;
+      }
+      return false;
+    };
+    const bool crowded = n > 2;
+    const cv::Vec3d mc = core_sum * (1.0 / area);
+    cv::Vec3d ring_sum(0, 0, 0);
+    int ring_n = 0;
+    // Plane fit of the background along the colour axis needs the axis first: use the ring
+    // mean for it, then fit.
+    std::vector<cv::Point3d> ring;  // x, y (full px), raw colour index later
+    std::vector<cv::Vec3b> ring_px;
+    for (int y = r4.y; y < r4.br().y; ++y) {
+      const int* lrow = lab.ptr<int>(y);
+      const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+      const uchar* mrow = vd.mask.ptr<uchar>(oy + y) + ox;
+      for (int x = r4.x; x < r4.br().x; ++x) {
+        if (r2.contains(cv::Point(x, y)) || !mrow[x] || lrow[x] != 0) continue;
+        if (crowded && other_blob(x, y)) continue;
+        ring_sum += cv::Vec3d(row[x][0], row[x][1], row[x][2]);
+        ring.emplace_back(x + win.x, y + win.y, 0);
+        ring_px.push_back(row[x]);
+        ++ring_n;
+      }
+    }
+    cv::Vec3d axis = mc;
+    cv::Vec3d mr(0, 0, 0);
+    if (ring_n >= 6) {
+      mr = ring_sum * (1.0 / ring_n);
+      axis = mc - mr;
+    }
+    const double axis2 = axis.dot(axis);
+    if (ring_n < 6 || axis2 < 25.0) {  // no usable background: fall back to the intensity centroid
+      d.u_px = core_vx / core_v;
+      d.v_px = core_vy / core_v;
+      d.area_px = area;
+      out->push_back(d);
+      continue;
+    }
+    auto project = [&](const cv::Vec3b& p) {
+      return (cv::Vec3d(p[0], p[1], p[2]) - mr).dot(axis) / axis2;
+    };
+    // Least-squares plane s = p0 + p1 (x - cx) + p2 (y - cy) over the ring.
+    double A[3][3] = {{0}}, B[3] = {0};
+    for (size_t k = 0; k < ring.size(); ++k) {
+      const double f[3] = {1, ring[k].x - c0.x, ring[k].y - c0.y};
+      const double sv = project(ring_px[k]);
+      for (int r = 0; r < 3; ++r) {
+        B[r] += f[r] * sv;
+        for (int c = 0; c < 3; ++c) A[r][c] += f[r] * f[c];
+      }
+    }
+    cv::Matx33d Am(&A[0][0]);
+    cv::Vec3d Bv(B[0], B[1], B[2]), plane;
+    if (!cv::solve(Am, Bv, plane, cv::DECOMP_CHOLESKY)) plane = cv::Vec3d(0, 0, 0);
+    // Full-coverage level: the upper quartile of the core (its rim pixels are partly covered).
+    std::vector<double> levels;
+    levels.reserve(area);
+    for (int y = cb.y; y < cb.br().y; ++y) {
+      const int* lrow = lab.ptr<int>(y);
+      const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+      for (int x = cb.x; x < cb.br().x; ++x) {
+        if (lrow[x] != i) continue;
+        const double bg = plane[0] + plane[1] * (x + win.x - c0.x) + plane[2] * (y + win.y - c0.y);
+        levels.push_back(project(row[x]) - bg);
+      }
+    }
+    const size_t q = std::min(levels.size() - 1, levels.size() * 3 / 4);
+    std::nth_element(levels.begin(), levels.begin() + q, levels.end());
+    const double full = std::max(0.2, levels[q]);
+    double sw = 0, swx = 0, swy = 0;
+    for (int y = r2.y; y < r2.br().y; ++y) {
+      const int* lrow = lab.ptr<int>(y);
+      const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+      const uchar* mrow = vd.mask.ptr<uchar>(oy + y) + ox;
+      for (int x = r2.x; x < r2.br().x; ++x) {
+        if (!mrow[x] || (lrow[x] != 0 && lrow[x] != i)) continue;
+        if (crowded && lrow[x] == 0 && other_blob(x, y)) continue;
+        const double fx = x + win.x, fy = y + win.y;
+        const double bg = plane[0] + plane[1] * (fx - c0.x) + plane[2] * (fy - c0.y);
+        const double w = std::clamp((project(row[x]) - bg) / full, 0.0, 1.0);
+        sw += w;
+        swx += w * fx;
+        swy += w * fy;
+      }
+    }
+    if (sw <= 0) continue;
+    d.u_px = swx / sw;
+    d.v_px = swy / sw;
+    d.area_px = sw;
+    out->push_back(d);
+  }
+}
+
+}  // namespace mirrorcap

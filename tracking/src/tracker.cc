@@ -1,0 +1,833 @@
+#include "mirrorcap/tracking/tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "assignment.h"
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+
+bool TrackerOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  std::string sub;
+  if (!detector.Check(&sub)) return fail("detector: " + sub);
+  if (!association.Check(&sub)) return fail("association: " + sub);
+  if (!(gate_px > 0 && max_gate_px >= gate_px)) return fail("need 0 < gate_px <= max_gate_px");
+  if (!(gate_speed_factor >= 0)) return fail("gate_speed_factor must be >= 0");
+  if (!(jump_px > 0)) return fail("jump_px must be positive");
+  if (!(ambiguity_margin_px >= 0)) return fail("ambiguity_margin_px must be >= 0");
+  if (max_predicted_frames < 0) return fail("max_predicted_frames must be >= 0");
+  if (flow_window_px < 5 || flow_levels < 0 || flow_levels > 6)
+    return fail("flow_window_px must be >= 5 and flow_levels in 0..6");
+  if (!(reacquire_px >= 0 && reacquire_rig_px >= 0)) return fail("reacquire radii must be >= 0");
+  if (!(consistency_tol_px > 0)) return fail("consistency_tol_px must be positive");
+  if (!(max_lost_fraction > 0 && max_lost_fraction <= 1))
+    return fail("max_lost_fraction must be in (0, 1]");
+  return true;
+}
+
+const char* TerminationName(TrackRunSummary::Termination t) {
+  switch (t) {
+    case TrackRunSummary::Termination::kCompleted: return "completed";
+    case TrackRunSummary::Termination::kCancelled: return "cancelled";
+    case TrackRunSummary::Termination::kTooManyLost: return "too_many_lost";
+    case TrackRunSummary::Termination::kConverged: return "converged";
+  }
+  return "unknown";
+}
+
+std::string TrackRunSummary::FlaggedFrameRanges(int max_ranges) const {
+  std::set<int> frames_set;
+  for (const Observation& o : flagged) frames_set.insert(o.frame);
+  std::string out;
+  int ranges = 0, start = -2, prev = -2;
+  auto flush = [&] {
+    if (start < 0) return;
+    if (ranges < max_ranges) {
+      out += (out.empty() ? "" : ", ") +
+             (start == prev ? std::to_string(start) : std::to_string(start) + "-" + std::to_string(prev));
+    }
+    ++ranges;
+  };
+  for (int f : frames_set) {
+    if (f != prev + 1) {
+      flush();
+      start = f;
+    }
+    prev = f;
+  }
+  flush();
+  if (ranges > max_ranges) out += ", ... (" + std::to_string(ranges) + " ranges)";
+  return out;
+}
+
+namespace {
+
+struct TrackState {
+  bool exists = false;     // this marker has a track in this view
+  bool known = false;      // has been seen in this view at least once
+  bool active = false;     // has a position to predict from
+  cv::Point2d pos{0, 0}, vel{0, 0};
+  bool vel_valid = false;
+  TrackStatus status = TrackStatus::kLost;
+  int misses = 0;
+  double ref_area = 0;     // coverage area when first seen, px^2
+  double last_area = 0;
+  bool last_partial = false;
+  bool editable = true;
+};
+
+double Dist(cv::Point2d a, cv::Point2d b) { return std::hypot(a.x - b.x, a.y - b.y); }
+
+}  // namespace
+
+struct Tracker::Impl {
+  ViewLayout layout;
+  std::optional<Rig> rig;
+  std::vector<int> rig_view;  // layout view -> rig view
+  TrackerOptions opt;
+  MarkerDetector detector;
+  int front = -1;
+  std::vector<std::string> labels;
+  std::vector<std::vector<TrackState>> st;  // [view][marker]
+  std::vector<std::optional<Eigen::Vector3d>> X;  // per marker, last triangulated
+  std::vector<cv::Mat> inner;  // per view, full-image mask eroded (occlusion test)
+  cv::Mat prev_gray, gray;
+  int last_frame = -1;
+  std::set<std::pair<std::string, std::string>> editable;
+
+  Impl(const ViewLayout& l, const Rig* r, const TrackerOptions& o)
+      : layout(l), opt(o), detector(l, o.detector) {
+    std::string why;
+    Require(opt.Check(&why), "tracker options", why);
+    for (size_t v = 0; v < layout.views.size(); ++v)
+      if (!layout.views[v].mirror) {
+        front = static_cast<int>(v);
+        break;
+      }
+    Require(front >= 0, "layout", "needs a non-mirror (front) view");
+    if (r) {
+      rig = *r;
+      Require(rig->image_size == layout.image_size, "rig",
+              "image_size does not match the layout's");
+      for (const ViewRegion& vr : layout.views) {
+        const int i = rig->ViewIndex(vr.name);
+        Require(i >= 0, "rig", "has no view '" + vr.name + "' named in the layout");
+        Require(rig->views[i].mirror == vr.mirror, "rig",
+                "view '" + vr.name + "' is a mirror in one of rig/layout but not the other");
+        rig_view.push_back(i);
+      }
+    }
+    for (size_t v = 0; v < layout.views.size(); ++v) {
+      cv::Mat m = ViewMask(layout, static_cast<int>(v));
+      cv::erode(m, m, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+      inner.push_back(m);
+    }
+  }
+
+  int NumViews() const { return static_cast<int>(layout.views.size()); }
+  int NumMarkers() const { return static_cast<int>(labels.size()); }
+
+  bool Inside(int v, cv::Point2d p) const {
+    const int x = cvRound(p.x), y = cvRound(p.y);
+    if (x < 0 || y < 0 || x >= inner[v].cols || y >= inner[v].rows) return false;
+    return inner[v].at<uchar>(y, x) != 0;
+  }
+
+  int AddMarker(const std::string& label) {
+    labels.push_back(label);
+    for (auto& view : st) view.emplace_back();
+    X.emplace_back();
+    return NumMarkers() - 1;
+  }
+
+  void Observe(TrackState& s, cv::Point2d p, const Detection* d, TrackStatus status) {
+    if (s.active && (IsObserved(s.status) || s.status == TrackStatus::kJumped ||
+                     s.status == TrackStatus::kAmbiguous || s.status == TrackStatus::kPartial)) {
+      s.vel = p - s.pos;
+      s.vel_valid = true;
+    } else {
+      s.vel = {0, 0};
+      s.vel_valid = false;
+    }
+    s.pos = p;
+    s.active = true;
+    s.known = true;
+    s.status = status;
+    s.misses = 0;
+    if (d) {
+      if (s.ref_area <= 0 && !d->partial) s.ref_area = d->area_px;
+      s.last_area = d->area_px;
+      s.last_partial = d->partial;
+    }
+  }
+
+  void Write(Tracks2D* tracks, int frame, int v, int m, FrameReport* rep) {
+    const TrackState& s = st[v][m];
+    Observation o;
+    o.frame = frame;
+    o.view = layout.views[v].name;
+    o.marker = labels[m];
+    o.u_px = s.pos.x;
+    o.v_px = s.pos.y;
+    o.status = s.status;
+    tracks->Set(o);
+    rep->counts[s.status]++;
+    rep->tracks++;
+    if (NeedsReview(s.status)) rep->flagged++;
+  }
+
+  bool IsEditable(int v, int m) const {
+    return editable.empty() || editable.count({layout.views[v].name, labels[m]}) > 0;
+  }
+
+  void UpdateGray(const cv::Mat& frame) {
+    prev_gray = gray;
+    cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+  }
+
+  // LK predictions for the given tracks (previous position -> this frame).
+  std::vector<std::optional<cv::Point2d>> Flow(const std::vector<cv::Point2d>& from) {
+    std::vector<std::optional<cv::Point2d>> out(from.size());
+    if (!opt.optical_flow || from.empty() || prev_gray.empty() ||
+        prev_gray.size() != gray.size())
+      return out;
+    std::vector<cv::Point2f> p0, p1;
+    for (const auto& p : from) p0.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
+    std::vector<uchar> ok;
+    std::vector<float> err;
+    cv::calcOpticalFlowPyrLK(prev_gray, gray, p0, p1, ok, err,
+                             cv::Size(opt.flow_window_px, opt.flow_window_px), opt.flow_levels,
+                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03));
+    for (size_t i = 0; i < from.size(); ++i)
+      if (ok[i]) out[i] = cv::Point2d(p1[i].x, p1[i].y);
+    return out;
+  }
+
+  std::optional<cv::Point2d> ProjectMarker(int v, int m) const {
+    if (!rig || !X[m]) return std::nullopt;
+    auto p = rig->Project(rig_view[v], *X[m]);
+    if (!p) return std::nullopt;
+    return cv::Point2d(p->x(), p->y());
+  }
+
+  // Triangulates every marker from the views that observed it this frame; flags mirror
+  // observations that disagree with the front.
+  void CrossViewCheck(int frame, const Tracks2D* tracks) {
+    (void)frame;
+    (void)tracks;
+    if (!rig) return;
+    for (int m = 0; m < NumMarkers(); ++m) {
+      const TrackState& f = st[front][m];
+      const bool front_ok = f.exists && f.active &&
+                            (f.status == TrackStatus::kTracked || f.status == TrackStatus::kManual);
+      std::vector<int> views;
+      std::vector<cv::Point2d> px;
+      if (front_ok) {
+        views.push_back(rig_view[front]);
+        px.push_back(f.pos);
+      }
+      for (int v = 0; v < NumViews(); ++v) {
+        if (v == front) continue;
+        TrackState& s = st[v][m];
+        if (!s.exists || !s.active ||
+            !(s.status == TrackStatus::kTracked || s.status == TrackStatus::kManual))
+          continue;
+        if (front_ok) {
+          auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
+          if (!t || t->max_error_px > opt.consistency_tol_px) {
+            if (s.status != TrackStatus::kManual && s.editable) s.status = TrackStatus::kAmbiguous;
+            continue;
+          }
+        }
+        views.push_back(rig_view[v]);
+        px.push_back(s.pos);
+      }
+      if (views.size() >= 2) {
+        auto t = TriangulatePixels(*rig, views, px);
+        if (t) X[m] = t->point_mm;
+      } else if (front_ok && X[m]) {
+        // Keep the last depth along the new front ray: the marker moved with the face.
+        const Ray3d r = PixelRay3d(*rig, rig_view[front], f.pos);
+        const double depth = (*X[m] - r.origin_mm).norm();
+        X[m] = r.origin_mm + r.dir * depth;
+      }
+    }
+  }
+
+  FrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
+                       Tracks2D* tracks);
+};
+
+Tracker::Tracker(const ViewLayout& layout, const Rig* rig, const TrackerOptions& options)
+    : impl_(std::make_unique<Impl>(layout, rig, options)) {}
+Tracker::~Tracker() = default;
+const std::vector<std::string>& Tracker::labels() const { return impl_->labels; }
+bool Tracker::has_rig() const { return impl_->rig.has_value(); }
+MarkerDetector& Tracker::detector() { return impl_->detector; }
+
+void Tracker::SetEditable(const std::set<std::pair<std::string, std::string>>& editable) {
+  impl_->editable = editable;
+  for (int v = 0; v < impl_->NumViews(); ++v)
+    for (int m = 0; m < impl_->NumMarkers(); ++m) impl_->st[v][m].editable = impl_->IsEditable(v, m);
+}
+
+InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* tracks) {
+  Impl& I = *impl_;
+  I.labels.clear();
+  I.X.clear();
+  I.st.assign(I.NumViews(), {});
+  I.gray.release();
+  I.UpdateGray(frame);
+  const auto dets = I.detector.Detect(frame);
+  InitReport rep;
+  rep.frame = frame_index;
+  rep.used_rig = I.rig.has_value();
+  for (int v = 0; v < I.NumViews(); ++v) rep.detections[I.layout.views[v].name] = static_cast<int>(dets[v].size());
+  const auto& fd = dets[I.front];
+  const int nf = static_cast<int>(fd.size());
+  const int width = nf >= 100 ? 3 : 2;
+  auto label = [&](const std::string& prefix, int i) {
+    char buf[32];
+    std::snprintf(buf, sizeof(buf), "%0*d", width, i);
+    return prefix + buf;
+  };
+  std::vector<cv::Point2d> fp;
+  for (int i = 0; i < nf; ++i) {
+    const int m = I.AddMarker(label("M", i));
+    TrackState& s = I.st[I.front][m];
+    s.exists = true;
+    I.Observe(s, {fd[i].u_px, fd[i].v_px}, &fd[i],
+              fd[i].partial ? TrackStatus::kPartial : TrackStatus::kTracked);
+    fp.emplace_back(fd[i].u_px, fd[i].v_px);
+  }
+  std::vector<bool> assoc(nf, false);
+  for (int v = 0; v < I.NumViews(); ++v) {
+    if (v == I.front) continue;
+    const auto& md = dets[v];
+    std::vector<cv::Point2d> mp;
+    for (const Detection& d : md) mp.emplace_back(d.u_px, d.v_px);
+    std::vector<int> unmatched;
+    if (I.rig) {
+      ViewAssociation a =
+          AssociateViews(*I.rig, I.rig_view[I.front], fp, I.rig_view[v], mp, I.opt.association);
+      for (int i = 0; i < nf; ++i) {
+        TrackState& s = I.st[v][i];
+        s.exists = true;  // with a rig every marker may appear in every view
+        const int j = a.front_to_mirror[i];
+        if (j < 0) {
+          s.status = TrackStatus::kOccluded;
+          s.pos = {-1, -1};
+          continue;
+        }
+        TrackStatus status = md[j].partial ? TrackStatus::kPartial : TrackStatus::kTracked;
+        if (a.ambiguous[i]) {
+          status = TrackStatus::kAmbiguous;
+          ++rep.ambiguous_pairs;
+        }
+        I.Observe(s, mp[j], &md[j], status);
+        assoc[i] = true;
+      }
+      unmatched = a.unmatched_mirror;
+    } else {
+      for (int j = 0; j < static_cast<int>(md.size()); ++j) unmatched.push_back(j);
+    }
+    for (int k = 0; k < static_cast<int>(unmatched.size()); ++k) {
+      const int j = unmatched[k];
+      const int m = I.AddMarker(label(I.layout.views[v].name + "-", k));
+      TrackState& s = I.st[v][m];
+      s.exists = true;
+      I.Observe(s, mp[j], &md[j], md[j].partial ? TrackStatus::kPartial : TrackStatus::kTracked);
+      if (I.rig) {  // a mirror-only marker may show up in the other views later
+        for (int w = 0; w < I.NumViews(); ++w)
+          if (w != v) {
+            I.st[w][m].exists = true;
+            I.st[w][m].status = TrackStatus::kOccluded;
+            I.st[w][m].pos = {-1, -1};
+          }
+      }
+      ++rep.mirror_only;
+    }
+  }
+  rep.associated = static_cast<int>(std::count(assoc.begin(), assoc.end(), true));
+  SetEditable(I.editable);
+  I.CrossViewCheck(frame_index, tracks);
+  FrameReport fr;
+  for (int v = 0; v < I.NumViews(); ++v)
+    for (int m = 0; m < I.NumMarkers(); ++m)
+      if (I.st[v][m].exists) I.Write(tracks, frame_index, v, m, &fr);
+  I.last_frame = frame_index;
+  rep.labels = I.labels;
+  char buf[256];
+  if (I.rig) {
+    std::snprintf(buf, sizeof(buf),
+                  "%d front markers, %d associated with a mirror view by the rig's reflection "
+                  "model, %d ambiguous pairs, %d mirror-only",
+                  nf, rep.associated, rep.ambiguous_pairs, rep.mirror_only);
+  } else {
+    std::snprintf(buf, sizeof(buf),
+                  "%d front markers; no rig: views tracked independently by continuity, %d "
+                  "mirror-view markers carry provisional labels <view>-NN (merge them)",
+                  nf, rep.mirror_only);
+  }
+  rep.message = buf;
+  return rep;
+}
+
+void Tracker::Seed(const cv::Mat& frame, const Tracks2D& tracks, int frame_index, int direction) {
+  Impl& I = *impl_;
+  I.labels.clear();
+  I.X.clear();
+  I.st.assign(I.NumViews(), {});
+  I.gray.release();
+  I.UpdateGray(frame);
+  for (const std::string& m : tracks.Markers()) I.AddMarker(m);
+  const std::vector<std::string> markers = I.labels;
+  for (int v = 0; v < I.NumViews(); ++v) {
+    const std::string& vn = I.layout.views[v].name;
+    for (int m = 0; m < I.NumMarkers(); ++m) {
+      TrackState& s = I.st[v][m];
+      // A track exists in a view if the marker has any row there.
+      const Observation* o = tracks.Find(frame_index, vn, markers[m]);
+      bool any = o != nullptr;
+      if (!any) {
+        for (int d : {1, -1, 2, -2})
+          if (tracks.Find(frame_index + d, vn, markers[m])) any = true;
+      }
+      if (!any && I.rig) any = true;
+      s.exists = any;
+      if (!o) {
+        s.status = TrackStatus::kOccluded;
+        continue;
+      }
+      s.status = o->status;
+      s.pos = {o->u_px, o->v_px};
+      s.active = HasPosition(o->status);
+      s.known = true;
+      const Observation* p = tracks.Find(frame_index - direction, vn, markers[m]);
+      if (s.active && p && HasPosition(p->status)) {
+        s.vel = s.pos - cv::Point2d(p->u_px, p->v_px);
+        s.vel_valid = true;
+      }
+    }
+  }
+  // Reference areas for the fade-out test come from this frame's detections.
+  const auto dets = I.detector.Detect(frame);
+  for (int v = 0; v < I.NumViews(); ++v)
+    for (int m = 0; m < I.NumMarkers(); ++m) {
+      TrackState& s = I.st[v][m];
+      if (!s.active) continue;
+      for (const Detection& d : dets[v])
+        if (Dist({d.u_px, d.v_px}, s.pos) < 1.5) {
+          s.ref_area = s.last_area = d.area_px;
+          s.last_partial = d.partial;
+        }
+    }
+  SetEditable(I.editable);
+  I.CrossViewCheck(frame_index, &tracks);
+  I.last_frame = frame_index;
+}
+
+FrameReport Tracker::Step(const cv::Mat& frame, int frame_index, Tracks2D* tracks) {
+  Impl& I = *impl_;
+  I.UpdateGray(frame);
+  const auto dets = I.detector.Detect(frame);
+  FrameReport rep = I.StepView(dets, frame_index, tracks);
+  I.last_frame = frame_index;
+  return rep;
+}
+
+FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& dets, int frame,
+                                    Tracks2D* tracks) {
+  FrameReport rep;
+  rep.frame = frame;
+  std::vector<std::vector<bool>> taken(NumViews());
+  std::vector<std::vector<char>> wrote(NumViews(), std::vector<char>(NumMarkers(), 0));
+  for (int v = 0; v < NumViews(); ++v) {
+    const auto& D = dets[v];
+    const int nd = static_cast<int>(D.size());
+    taken[v].assign(nd, false);
+    const std::string& vn = layout.views[v].name;
+    auto nearest_free = [&](cv::Point2d p, double radius, int* second) {
+      int best = -1;
+      double bd = radius, sd = 1e18;
+      if (second) *second = -1;
+      for (int j = 0; j < nd; ++j) {
+        if (taken[v][j]) continue;
+        const double d = Dist({D[j].u_px, D[j].v_px}, p);
+        if (d < bd) {
+          if (best >= 0 && second) { *second = best; sd = bd; }
+          bd = d;
+          best = j;
+        } else if (d < sd && second) {
+          sd = d;
+          *second = j;
+        }
+      }
+      (void)sd;
+      return best;
+    };
+    // 1. Fixed observations: tracks we may not write, and the operator's keyframes.
+    std::vector<int> rows;
+    for (int m = 0; m < NumMarkers(); ++m) {
+      TrackState& s = st[v][m];
+      if (!s.exists) continue;
+      const Observation* o = tracks->Find(frame, vn, labels[m]);
+      if (!s.editable || (o && o->status == TrackStatus::kManual)) {
+        if (o && HasPosition(o->status)) {
+          const cv::Point2d p(o->u_px, o->v_px);
+          const int j = nearest_free(p, 2.0, nullptr);
+          if (j >= 0) taken[v][j] = true;
+          Observe(s, p, j >= 0 ? &D[j] : nullptr, o->status);
+        } else if (o) {
+          s.status = o->status;
+          s.active = false;
+        }
+        wrote[v][m] = 2;  // fixed: not rewritten
+        continue;
+      }
+      if (s.active) rows.push_back(m);
+    }
+    // 2. Constant-velocity prediction, gated assignment.
+    const int nr = static_cast<int>(rows.size());
+    std::vector<cv::Point2d> pred(nr);
+    std::vector<double> gate(nr);
+    for (int r = 0; r < nr; ++r) {
+      const TrackState& s = st[v][rows[r]];
+      pred[r] = s.pos + (s.vel_valid ? s.vel : cv::Point2d(0, 0));
+      const double speed = s.vel_valid ? std::hypot(s.vel.x, s.vel.y) : 0.0;
+      gate[r] = std::min(opt.max_gate_px, opt.gate_px + opt.gate_speed_factor * speed);
+    }
+    auto assign = [&](const std::vector<cv::Point2d>& p, const std::vector<double>& g,
+                      const std::vector<int>& subset) {
+      std::vector<std::vector<double>> cost(subset.size(), std::vector<double>(nd, internal::kNoEdge));
+      double gmax = 0;
+      for (size_t r = 0; r < subset.size(); ++r) {
+        const int rr = subset[r];
+        gmax = std::max(gmax, g[rr]);
+        for (int j = 0; j < nd; ++j) {
+          if (taken[v][j]) continue;
+          const double d = Dist({D[j].u_px, D[j].v_px}, p[rr]);
+          if (d < g[rr]) cost[r][j] = d * d;
+        }
+      }
+      return internal::SolveGatedAssignment(cost, gmax * gmax);
+    };
+    std::vector<int> all(nr);
+    for (int r = 0; r < nr; ++r) all[r] = r;
+    std::vector<int> match = assign(pred, gate, all);
+    // 3. Optical flow for the rows that found nothing or something far from the prediction.
+    std::vector<int> need;
+    for (int r = 0; r < nr; ++r) {
+      if (match[r] < 0 || Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]) > opt.jump_px)
+        need.push_back(r);
+    }
+    std::vector<std::optional<cv::Point2d>> flow(nr);
+    if (!need.empty() && opt.optical_flow) {
+      std::vector<cv::Point2d> from;
+      for (int r : need) from.push_back(st[v][rows[r]].pos);
+      auto f = Flow(from);
+      for (size_t k = 0; k < need.size(); ++k) flow[need[k]] = f[k];
+      // Re-assign those rows around their flow prediction, among detections the others left.
+      std::vector<bool> held(nd, false);
+      for (int r = 0; r < nr; ++r)
+        if (match[r] >= 0 && std::find(need.begin(), need.end(), r) == need.end()) held[match[r]] = true;
+      std::vector<int> sub;
+      std::vector<cv::Point2d> p2 = pred;
+      std::vector<double> g2 = gate;
+      for (int r : need)
+        if (flow[r]) {
+          sub.push_back(r);
+          p2[r] = *flow[r];
+          g2[r] = std::max(3.0, 0.5 * opt.gate_px);
+        }
+      if (!sub.empty()) {
+        for (int j = 0; j < nd; ++j) if (held[j]) taken[v][j] = true;
+        std::vector<int> m2 = assign(p2, g2, sub);
+        for (int j = 0; j < nd; ++j) if (held[j]) taken[v][j] = false;
+        for (size_t k = 0; k < sub.size(); ++k) {
+          const int r = sub[k];
+          if (m2[k] >= 0) {
+            match[r] = m2[k];
+            pred[r] = *flow[r];  // the flow prediction explains it: not a jump
+          }
+        }
+        // Two rows must not share a detection after the re-assignment.
+        std::vector<int> owner(nd, -1);
+        for (int r = 0; r < nr; ++r) {
+          if (match[r] < 0) continue;
+          if (owner[match[r]] >= 0) {
+            const int o = owner[match[r]];
+            const bool keep_o = std::find(sub.begin(), sub.end(), o) == sub.end();
+            if (keep_o) match[r] = -1; else { match[o] = -1; owner[match[r]] = r; }
+          } else {
+            owner[match[r]] = r;
+          }
+        }
+      }
+    }
+    for (int r = 0; r < nr; ++r)
+      if (match[r] >= 0) taken[v][match[r]] = true;
+    // 4. Ambiguity: an unclaimed second candidate or a nearly-as-good swap.
+    std::vector<bool> ambiguous(nr, false);
+    std::vector<int> owner(nd, -1);
+    for (int r = 0; r < nr; ++r) if (match[r] >= 0) owner[match[r]] = r;
+    for (int r = 0; r < nr; ++r) {
+      if (match[r] < 0) continue;
+      const double d1 = Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]);
+      for (int k = 0; k < nd; ++k) {
+        if (k == match[r]) continue;
+        const double dk = Dist({D[k].u_px, D[k].v_px}, pred[r]);
+        if (dk >= gate[r]) continue;
+        if (owner[k] < 0) {
+          if (dk < d1 + opt.ambiguity_margin_px && !taken[v][k]) ambiguous[r] = true;
+        } else {
+          const int r2 = owner[k];
+          const double d2 = Dist({D[k].u_px, D[k].v_px}, pred[r2]);
+          const double swapped = dk + Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r2]);
+          if (swapped < d1 + d2 + opt.ambiguity_margin_px) ambiguous[r] = ambiguous[r2] = true;
+        }
+      }
+    }
+    // 5. Statuses.
+    for (int r = 0; r < nr; ++r) {
+      const int m = rows[r];
+      TrackState& s = st[v][m];
+      if (match[r] >= 0) {
+        const Detection& d = D[match[r]];
+        const cv::Point2d p(d.u_px, d.v_px);
+        TrackStatus status = TrackStatus::kTracked;
+        const bool far_cv = Dist(p, pred[r]) > opt.jump_px;
+        const bool far_flow = !flow[r] || Dist(p, *flow[r]) > 0.5 * opt.jump_px;
+        if (d.partial) status = TrackStatus::kPartial;
+        if (far_cv && far_flow) status = TrackStatus::kJumped;
+        if (ambiguous[r]) status = TrackStatus::kAmbiguous;
+        Observe(s, p, &d, status);
+        continue;
+      }
+      const cv::Point2d p = flow[r] ? *flow[r] : pred[r];
+      const bool faded = s.last_partial || (s.ref_area > 0 && s.last_area < 0.5 * s.ref_area);
+      if (!Inside(v, p) || faded) {
+        s.status = TrackStatus::kOccluded;
+        s.active = false;
+        s.pos = p;
+        continue;
+      }
+      ++s.misses;
+      if (s.misses <= opt.max_predicted_frames) {
+        s.status = TrackStatus::kPredicted;
+        s.pos = p;
+      } else {
+        s.status = TrackStatus::kLost;
+        s.active = false;
+      }
+    }
+  }
+  CrossViewCheck(frame, tracks);
+  // 6. Re-acquisition of inactive tracks: at the projection of the marker's 3D position (rig),
+  // or near the last position (no rig, flagged jumped).
+  for (int v = 0; v < NumViews(); ++v) {
+    const auto& D = dets[v];
+    const int nd = static_cast<int>(D.size());
+    for (int m = 0; m < NumMarkers(); ++m) {
+      TrackState& s = st[v][m];
+      if (!s.exists || s.active || !s.editable || wrote[v][m] == 2) continue;
+      std::optional<cv::Point2d> target = ProjectMarker(v, m);
+      double radius = opt.reacquire_rig_px;
+      TrackStatus status = TrackStatus::kTracked;
+      if (!target) {
+        if (!s.known || opt.reacquire_px <= 0) continue;
+        target = s.pos;
+        radius = opt.reacquire_px;
+        status = TrackStatus::kJumped;
+      }
+      if (!Inside(v, *target)) continue;
+      int best = -1, count = 0;
+      double bd = 1e18;
+      for (int j = 0; j < nd; ++j) {
+        if (taken[v][j]) continue;
+        const double d = Dist({D[j].u_px, D[j].v_px}, *target);
+        if (d < 2 * radius) ++count;
+        if (d < radius && d < bd) {
+          bd = d;
+          best = j;
+        }
+      }
+      if (best < 0) continue;
+      if (count > 1) status = TrackStatus::kAmbiguous;
+      if (D[best].partial && status == TrackStatus::kTracked) status = TrackStatus::kPartial;
+      taken[v][best] = true;
+      s.active = false;  // no velocity across the gap
+      Observe(s, {D[best].u_px, D[best].v_px}, &D[best], status);
+      s.ref_area = s.ref_area > 0 ? s.ref_area : D[best].area_px;
+    }
+    for (int j = 0; j < nd; ++j)
+      if (!taken[v][j]) ++rep.unassigned_detections;
+  }
+  for (int v = 0; v < NumViews(); ++v)
+    for (int m = 0; m < NumMarkers(); ++m)
+      if (st[v][m].exists && wrote[v][m] != 2) Write(tracks, frame, v, m, &rep);
+  return rep;
+}
+
+namespace {
+
+void Accumulate(const FrameReport& fr, const Tracks2D& tracks, TrackRunSummary* sum) {
+  for (const auto& [status, n] : fr.counts) sum->counts[status] += n;
+  sum->unassigned_detections += fr.unassigned_detections;
+  if (fr.flagged > 0)
+    for (const Observation& o : tracks.AtFrame(fr.frame))
+      if (NeedsReview(o.status)) sum->flagged.push_back(o);
+  sum->frames++;
+  sum->first_frame = sum->frames == 1 ? fr.frame : std::min(sum->first_frame, fr.frame);
+  sum->last_frame = std::max(sum->last_frame, fr.frame);
+}
+
+bool TooManyLost(const FrameReport& fr, double max_fraction) {
+  if (fr.tracks == 0) return false;
+  const int lost = (fr.counts.count(TrackStatus::kLost) ? fr.counts.at(TrackStatus::kLost) : 0) +
+                   (fr.counts.count(TrackStatus::kAmbiguous) ? fr.counts.at(TrackStatus::kAmbiguous) : 0);
+  // Occluded tracks do not count: a marker out of a mirror's view is expected.
+  const int occluded = fr.counts.count(TrackStatus::kOccluded) ? fr.counts.at(TrackStatus::kOccluded) : 0;
+  const int live = fr.tracks - occluded;
+  return live > 0 && lost > max_fraction * live && max_fraction < 1;
+}
+
+void CheckRange(const FrameSource& source, int from, int to, const std::string& what) {
+  const int n = source.FrameCount();
+  Require(from >= 0 && to < n && from <= to, source.Describe(),
+          what + ": frame range " + std::to_string(from) + ".." + std::to_string(to) +
+              " is outside 0.." + std::to_string(n - 1));
+}
+
+}  // namespace
+
+TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, const Rig* rig,
+                                 const TrackerOptions& options, int neutral, int from, int to,
+                                 Tracks2D* tracks, const TrackProgressFn& progress) {
+  CheckRange(source, from, to, "track");
+  Require(neutral >= from && neutral <= to, source.Describe(),
+          "neutral frame " + std::to_string(neutral) + " is outside the tracked range");
+  CheckLayoutMatchesFrame(layout, source.FrameSize(), source.Describe());
+  *tracks = Tracks2D();
+  Tracker tracker(layout, rig, options);
+  TrackRunSummary sum;
+  const int total = to - from + 1;
+  Frame f0 = source.Read(neutral);
+  sum.init = tracker.Initialize(f0.image, neutral, tracks);
+  sum.markers = static_cast<int>(tracker.labels().size());
+  FrameReport fr0;
+  fr0.frame = neutral;
+  for (const Observation& o : tracks->AtFrame(neutral)) {
+    fr0.counts[o.status]++;
+    if (NeedsReview(o.status)) fr0.flagged++;
+  }
+  Accumulate(fr0, *tracks, &sum);
+  if (sum.markers == 0) {
+    sum.termination = TrackRunSummary::Termination::kTooManyLost;
+    sum.message = "no markers detected in the neutral frame " + std::to_string(neutral) +
+                  " (check --marker-color)";
+    return sum;
+  }
+  int done = 1;
+  if (progress && !progress(done, total)) {
+    sum.termination = TrackRunSummary::Termination::kCancelled;
+    sum.message = "cancelled";
+    return sum;
+  }
+  for (int dir : {+1, -1}) {
+    if (dir < 0) {
+      if (neutral == from) break;
+      tracker.Seed(f0.image, *tracks, neutral, -1);
+    }
+    for (int f = neutral + dir; dir > 0 ? f <= to : f >= from; f += dir) {
+      Frame fr = source.Read(f);
+      const FrameReport rep = tracker.Step(fr.image, f, tracks);
+      Accumulate(rep, *tracks, &sum);
+      ++done;
+      if (progress && !progress(done, total)) {
+        sum.termination = TrackRunSummary::Termination::kCancelled;
+        sum.message = "cancelled at frame " + std::to_string(f);
+        return sum;
+      }
+      if (TooManyLost(rep, options.max_lost_fraction)) {
+        sum.termination = TrackRunSummary::Termination::kTooManyLost;
+        sum.message = "stopped at frame " + std::to_string(f) +
+                      ": most tracks lost or ambiguous; correct this frame and re-track";
+        return sum;
+      }
+    }
+  }
+  std::sort(sum.flagged.begin(), sum.flagged.end(), [](const Observation& a, const Observation& b) {
+    return std::tie(a.frame, a.view, a.marker) < std::tie(b.frame, b.view, b.marker);
+  });
+  sum.termination = TrackRunSummary::Termination::kCompleted;
+  sum.message = "tracked frames " + std::to_string(sum.first_frame) + ".." +
+                std::to_string(sum.last_frame);
+  return sum;
+}
+
+TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig* rig,
+                        const TrackerOptions& options, int frame, int direction, int limit,
+                        const std::set<std::pair<std::string, std::string>>& which,
+                        Tracks2D* tracks, const TrackProgressFn& progress) {
+  Require(direction == 1 || direction == -1, "retrack", "direction must be +1 or -1");
+  CheckRange(source, std::min(frame, limit), std::max(frame, limit), "retrack");
+  Tracker tracker(layout, rig, options);
+  tracker.SetEditable(which);
+  Frame f0 = source.Read(frame);
+  tracker.Seed(f0.image, *tracks, frame, direction);
+  tracker.SetEditable(which);
+  const Tracks2D before = *tracks;
+  TrackRunSummary sum;
+  sum.markers = static_cast<int>(tracker.labels().size());
+  const int total = std::abs(limit - frame);
+  int agree = 0, done = 0;
+  for (int f = frame + direction; direction > 0 ? f <= limit : f >= limit; f += direction) {
+    Frame fr = source.Read(f);
+    const FrameReport rep = tracker.Step(fr.image, f, tracks);
+    Accumulate(rep, *tracks, &sum);
+    ++done;
+    // Agreement with the previous result on the re-tracked tracks.
+    bool same = true;
+    for (const Observation& o : tracks->AtFrame(f)) {
+      if (!which.empty() && !which.count({o.view, o.marker})) continue;
+      const Observation* b = before.Find(f, o.view, o.marker);
+      if (!b || b->status != o.status ||
+          (HasPosition(o.status) && Dist({b->u_px, b->v_px}, {o.u_px, o.v_px}) > 0.01)) {
+        same = false;
+        break;
+      }
+    }
+    agree = same ? agree + 1 : 0;
+    if (progress && !progress(done, total)) {
+      sum.termination = TrackRunSummary::Termination::kCancelled;
+      sum.message = "cancelled at frame " + std::to_string(f);
+      return sum;
+    }
+    if (agree >= 3) {
+      sum.termination = TrackRunSummary::Termination::kConverged;
+      sum.message = "re-tracked frames up to " + std::to_string(f) +
+                    "; the rest agrees with the previous result";
+      return sum;
+    }
+    if (TooManyLost(rep, options.max_lost_fraction)) {
+      sum.termination = TrackRunSummary::Termination::kTooManyLost;
+      sum.message = "stopped at frame " + std::to_string(f) + ": most tracks lost or ambiguous";
+      return sum;
+    }
+  }
+  sum.termination = TrackRunSummary::Termination::kCompleted;
+  sum.message = "re-tracked to frame " + std::to_string(limit);
+  return sum;
+}
+
+}  // namespace mirrorcap
