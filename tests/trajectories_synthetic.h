@@ -58,6 +58,6 @@ inline bool InImage(const Rig& rig, const Eigen::Vector2d& uv) {
          uv.y() <= rig.image_size.height - 1;
 }
 
-inline std::string MarkerName(int i) { return "m" + std::to_string(i); }
+inline std::string MarkerName(int i) { return std::string("m") + std::to_string(i); }
 
 }  // namespace mirrorcap::testing

@@ -231,7 +231,7 @@ TEST(TrajectoriesTriangulation, BadInputs) {
   EXPECT_FALSE(bad.Check(&why));
   EXPECT_NE(why.find("max_residual_px"), std::string::npos);
   EXPECT_THROW(TriangulateTracks(rig, {}, {}, 1, 30, bad), InputError);
-  for (int i = 0; i < 6; ++i) rig.views.push_back({"v" + std::to_string(i), false, std::nullopt});
+  for (int i = 0; i < 6; ++i) rig.views.push_back({std::string("v") + std::to_string(i), false, std::nullopt});
   EXPECT_THROW(TriangulateTracks(rig, {}, {}, 1, 30, {}), InputError);  // 9 views > 7
 }
 
