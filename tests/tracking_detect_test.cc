@@ -170,7 +170,7 @@ TEST(Detector, PartialAtViewBorderAndSnap) {
       if (edge < d.minor_px - 1.0) {
         EXPECT_TRUE(d.partial) << "view " << v << " at " << d.u_px << "," << d.v_px;
       }
-      if (edge > d.major_px + 3.0) {
+      if (edge > d.major_px + 3.0 && d.roundness >= DetectorOptions{}.trusted_roundness) {
         EXPECT_FALSE(d.partial) << "view " << v << " at " << d.u_px << "," << d.v_px;
       }
     }

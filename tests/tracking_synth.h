@@ -13,6 +13,7 @@
 
 #include "mirrorcap/calib/rig.h"
 #include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/common/errors.h"
 
 namespace mirrorcap::synth {
 
@@ -45,7 +46,7 @@ struct SynthScene {
       const double a = 66 * M_PI / 180;
       for (int side : {-1, 1}) {
         // Vertical mirror through (side*150, 0, 600) at 66 deg to the image plane.
-        Eigen::Vector3d n(-side * std::sin(a), 0, std::cos(a));
+        Eigen::Vector3d n(side * std::sin(a), 0, std::cos(a));
         MirrorPlane plane{n, n.dot(Eigen::Vector3d(side * 150.0, 0, 600))};
         plane = plane.Canonical();
         rig.views.push_back({side < 0 ? "left" : "right", true, plane});

@@ -2,4 +2,5 @@
 mirrorcap_add_test(tracking_test
   SOURCES
     ${CMAKE_CURRENT_LIST_DIR}/tracking_detect_test.cc
+    ${CMAKE_CURRENT_LIST_DIR}/tracking_track_test.cc
   LIBS mirrorcap_tracking opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)

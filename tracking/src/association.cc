@@ -17,9 +17,8 @@ bool AssociationOptions::Check(std::string* why) const {
     return false;
   };
   if (!(epipolar_tol_px > 0)) return fail("epipolar_tol_px must be positive");
-  if (!(depth_tol_mm > 0)) return fail("depth_tol_mm must be positive");
   if (!(near_mm > 0 && far_mm > near_mm)) return fail("need 0 < near_mm < far_mm");
-  if (!(ambiguity_margin >= 0)) return fail("ambiguity_margin must be >= 0");
+  if (!(ambiguity_margin_px >= 0)) return fail("ambiguity_margin_px must be >= 0");
   return true;
 }
 
@@ -130,7 +129,6 @@ ViewAssociation AssociateViews(const Rig& rig, int front_view,
   std::vector<Ray3d> fr(nf), mr(nm);
   for (int i = 0; i < nf; ++i) fr[i] = PixelRay3d(rig, front_view, front[i]);
   for (int j = 0; j < nm; ++j) mr[j] = PixelRay3d(rig, mirror_view, mirror[j]);
-  std::vector<int> nci(nf, 0), ncj(nm, 0);
   for (int i = 0; i < nf; ++i) {
     for (int j = 0; j < nm; ++j) {
       // Cheap reject: the angle between the rays' closest points.
@@ -144,43 +142,15 @@ ViewAssociation AssociateViews(const Rig& rig, int front_view,
                                   std::hypot(pm->x() - mirror[j].x, pm->y() - mirror[j].y));
       if (err > opt.epipolar_tol_px) continue;
       cand[i][j] = Cand{err, X->z()};
-      ++nci[i];
-      ++ncj[j];
     }
   }
-  // Depth prior from unambiguous pairs (one candidate each way), by front-image proximity.
-  std::vector<std::pair<cv::Point2d, double>> seeds;
+  std::vector<std::vector<double>> cost(nf, std::vector<double>(nm, internal::kNoEdge));
   for (int i = 0; i < nf; ++i)
     for (int j = 0; j < nm; ++j)
-      if (cand[i][j] && nci[i] == 1 && ncj[j] == 1) seeds.emplace_back(front[i], cand[i][j]->z);
-  auto depth_prior = [&](int i) -> std::optional<double> {
-    if (seeds.empty()) return std::nullopt;
-    std::vector<std::pair<double, double>> near;
-    for (const auto& [p, z] : seeds) near.emplace_back(std::hypot(p.x - front[i].x, p.y - front[i].y), z);
-    const size_t k = std::min<size_t>(5, near.size());
-    std::partial_sort(near.begin(), near.begin() + k, near.end());
-    std::vector<double> zs;
-    for (size_t q = 0; q < k; ++q) zs.push_back(near[q].second);
-    std::nth_element(zs.begin(), zs.begin() + zs.size() / 2, zs.end());
-    return zs[zs.size() / 2];
-  };
-  std::vector<std::vector<double>> cost(nf, std::vector<double>(nm, internal::kNoEdge));
-  for (int i = 0; i < nf; ++i) {
-    const auto zp = depth_prior(i);
-    for (int j = 0; j < nm; ++j) {
-      if (!cand[i][j]) continue;
-      const double e = cand[i][j]->err / opt.epipolar_tol_px;
-      double c = e * e;
-      if (zp && (nci[i] > 1 || ncj[j] > 1)) {
-        const double dz = (cand[i][j]->z - *zp) / opt.depth_tol_mm;
-        if (std::abs(dz) > 3) continue;  // far off the face's depth around it
-        c += dz * dz;
-      }
-      cost[i][j] = c;
-    }
-  }
+      if (cand[i][j]) cost[i][j] = cand[i][j]->err * cand[i][j]->err;
   // Leaving a marker unmatched costs as much as a pair at the gate.
-  const std::vector<int> match = internal::SolveGatedAssignment(cost, 1.0 + 9.0);
+  const double tol2 = opt.epipolar_tol_px * opt.epipolar_tol_px;
+  const std::vector<int> match = internal::SolveGatedAssignment(cost, tol2);
   std::vector<bool> used(nm, false);
   for (int i = 0; i < nf; ++i) {
     const int j = match[i];
@@ -192,14 +162,12 @@ ViewAssociation AssociateViews(const Rig& rig, int front_view,
   for (int i = 0; i < nf; ++i) {
     const int j = match[i];
     if (j < 0) continue;
-    const double c = cost[i][j];
+    const double e = cand[i][j]->err;
     for (int k = 0; k < nm; ++k)
-      if (k != j && cost[i][k] < internal::kNoEdge && cost[i][k] - c < opt.ambiguity_margin)
+      if (k != j && cand[i][k] && cand[i][k]->err < e + opt.ambiguity_margin_px)
         out.ambiguous[i] = true;
     for (int r = 0; r < nf; ++r)
-      if (r != i && cost[r][j] < internal::kNoEdge && cost[r][j] - c < opt.ambiguity_margin &&
-          match[r] < 0)
-        out.ambiguous[i] = true;
+      if (r != i && cand[r][j] && cand[r][j]->err < e + opt.ambiguity_margin_px) out.ambiguous[i] = true;
   }
   for (int j = 0; j < nm; ++j)
     if (!used[j]) out.unmatched_mirror.push_back(j);

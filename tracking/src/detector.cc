@@ -20,6 +20,8 @@ bool DetectorOptions::Check(std::string* why) const {
     return fail("min_area_px must be >= 1 and below max_area_px");
   if (!(min_roundness >= 0 && min_roundness <= 1)) return fail("min_roundness must be in [0, 1]");
   if (!(min_fill >= 0 && min_fill <= 1)) return fail("min_fill must be in [0, 1]");
+  if (!(trusted_roundness >= min_roundness && trusted_roundness <= 1))
+    return fail("trusted_roundness must be in [min_roundness, 1]");
   if (scan_step_px < 0 || scan_step_px > 4) return fail("scan_step_px must be 0 (auto) .. 4");
   if (border_margin_px < 0 || border_margin_px > 20) return fail("border_margin_px must be 0..20");
   return true;
@@ -224,7 +226,7 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
     d.major_px = a;
     d.minor_px = b;
     d.roundness = roundness;
-    d.partial = partial;
+    d.partial = partial || roundness < options_.trusted_roundness;
     if (options_.centroid == CentroidMethod::kIntensity || core_v <= 0) {
       d.u_px = core_vx / core_v;
       d.v_px = core_vy / core_v;

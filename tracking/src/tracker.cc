@@ -99,6 +99,8 @@ struct Tracker::Impl {
   std::vector<std::string> labels;
   std::vector<std::vector<TrackState>> st;  // [view][marker]
   std::vector<std::optional<Eigen::Vector3d>> X;  // per marker, last triangulated
+  std::vector<int> X_frame;  // per marker, the frame X was last triangulated from >= 2 views
+  int cur_frame = -1;
   std::vector<cv::Mat> inner;  // per view, full-image mask eroded (occlusion test)
   cv::Mat prev_gray, gray;
   int last_frame = -1;
@@ -146,6 +148,7 @@ struct Tracker::Impl {
     labels.push_back(label);
     for (auto& view : st) view.emplace_back();
     X.emplace_back();
+    X_frame.push_back(-1);
     return NumMarkers() - 1;
   }
 
@@ -191,6 +194,7 @@ struct Tracker::Impl {
 
   void UpdateGray(const cv::Mat& frame) {
     prev_gray = gray;
+    gray = cv::Mat();  // a fresh buffer: prev_gray keeps the old one
     cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
   }
 
@@ -222,7 +226,6 @@ struct Tracker::Impl {
   // Triangulates every marker from the views that observed it this frame; flags mirror
   // observations that disagree with the front.
   void CrossViewCheck(int frame, const Tracks2D* tracks) {
-    (void)frame;
     (void)tracks;
     if (!rig) return;
     for (int m = 0; m < NumMarkers(); ++m) {
@@ -253,8 +256,11 @@ struct Tracker::Impl {
       }
       if (views.size() >= 2) {
         auto t = TriangulatePixels(*rig, views, px);
-        if (t) X[m] = t->point_mm;
-      } else if (front_ok && X[m]) {
+        if (t) {
+          X[m] = t->point_mm;
+          X_frame[m] = frame;
+        }
+      } else if (front_ok && X[m] && std::abs(frame - X_frame[m]) <= 10) {
         // Keep the last depth along the new front ray: the marker moved with the face.
         const Ray3d r = PixelRay3d(*rig, rig_view[front], f.pos);
         const double depth = (*X[m] - r.origin_mm).norm();
@@ -640,10 +646,14 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
     for (int m = 0; m < NumMarkers(); ++m) {
       TrackState& s = st[v][m];
       if (!s.exists || s.active || !s.editable || wrote[v][m] == 2) continue;
-      std::optional<cv::Point2d> target = ProjectMarker(v, m);
+      // Only a position this frame's other views support (not a stale one) may re-acquire.
+      const bool fresh = rig && std::abs(X_frame[m] - frame) <= 10 && st[front][m].active &&
+                         v != front && IsObserved(st[front][m].status);
+      std::optional<cv::Point2d> target = fresh ? ProjectMarker(v, m) : std::nullopt;
       double radius = opt.reacquire_rig_px;
       TrackStatus status = TrackStatus::kTracked;
       if (!target) {
+        if (rig) continue;
         if (!s.known || opt.reacquire_px <= 0) continue;
         target = s.pos;
         radius = opt.reacquire_px;
@@ -662,12 +672,61 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         }
       }
       if (best < 0) continue;
+      if (fresh) {
+        auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
+                                   {st[front][m].pos, {D[best].u_px, D[best].v_px}});
+        if (!t || t->max_error_px > opt.consistency_tol_px) continue;
+      }
       if (count > 1) status = TrackStatus::kAmbiguous;
       if (D[best].partial && status == TrackStatus::kTracked) status = TrackStatus::kPartial;
       taken[v][best] = true;
       s.active = false;  // no velocity across the gap
       Observe(s, {D[best].u_px, D[best].v_px}, &D[best], status);
       s.ref_area = s.ref_area > 0 ? s.ref_area : D[best].area_px;
+    }
+    // Rig: front-tracked markers without a track here are paired with the free detections on
+    // their epipolar curves (the neutral frame's association, on what is left).
+    if (rig && v != front) {
+      std::vector<int> fm, dj;
+      std::vector<cv::Point2d> fp, dp;
+      for (int m = 0; m < NumMarkers(); ++m) {
+        const TrackState& s = st[v][m];
+        const TrackState& f = st[front][m];
+        if (!s.exists || s.active || !s.editable || wrote[v][m] == 2) continue;
+        if (!f.active || !IsObserved(f.status)) continue;
+        fm.push_back(m);
+        fp.push_back(f.pos);
+      }
+      // Every front marker competes for the free detections, so one that is already tracked
+      // here but sits on the same curve makes the pair ambiguous instead of silently wrong.
+      std::vector<cv::Point2d> all_fp = fp;
+      for (int m = 0; m < NumMarkers(); ++m) {
+        const TrackState& f = st[front][m];
+        if (std::find(fm.begin(), fm.end(), m) != fm.end()) continue;
+        if (f.active && IsObserved(f.status) && st[v][m].active) all_fp.push_back(f.pos);
+      }
+      for (int j = 0; j < nd; ++j)
+        if (!taken[v][j] && Inside(v, {D[j].u_px, D[j].v_px})) {
+          dj.push_back(j);
+          dp.emplace_back(D[j].u_px, D[j].v_px);
+        }
+      if (!fm.empty() && !dp.empty()) {
+        // Stricter than at the neutral frame: a marker entering a view is paired only when its
+        // detection sits on the curve within half the tolerance.
+        AssociationOptions strict = opt.association;
+        strict.epipolar_tol_px *= 0.5;
+        ViewAssociation a = AssociateViews(*rig, rig_view[front], all_fp, rig_view[v], dp, strict);
+        for (size_t i = 0; i < fm.size(); ++i) {
+          const int k = a.front_to_mirror[i];
+          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]]) continue;
+          const Detection& d = D[dj[k]];
+          taken[v][dj[k]] = true;
+          TrackState& s = st[v][fm[i]];
+          s.active = false;
+          Observe(s, {d.u_px, d.v_px}, &d, d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
+          if (s.ref_area <= 0) s.ref_area = d.area_px;
+        }
+      }
     }
     for (int j = 0; j < nd; ++j)
       if (!taken[v][j]) ++rep.unassigned_detections;

@@ -6,9 +6,10 @@
 // of a front-view marker in a mirror view is the projection of that ray's points (a curve,
 // not a line, because of lens distortion). Association of the neutral frame's detections pairs
 // each front marker with at most one detection per mirror view: candidates within the
-// epipolar tolerance whose triangulated point is in front of the camera and the mirror,
-// disambiguated by depth consistency with the unambiguous neighbours, solved as a gated
-// assignment; pairs with a close second candidate are reported as ambiguous.
+// epipolar tolerance whose triangulated point lies at a plausible depth on the camera's side
+// of the mirror, solved as a gated assignment on the squared reprojection error; a pair with a
+// second candidate (for either side) nearly as consistent is reported as ambiguous, because
+// markers near one epipolar curve cannot be told apart by geometry alone.
 // Thread-safety: free functions, reentrant.
 
 #include <optional>
@@ -51,12 +52,11 @@ std::optional<Triangulation> TriangulatePixels(const Rig& rig, const std::vector
                                                const std::vector<cv::Point2d>& pixels);
 
 struct AssociationOptions {
-  double epipolar_tol_px = 2.5;   // largest reprojection error of a front/mirror pair, px
-  double depth_tol_mm = 30;       // expected depth difference between neighbouring markers, mm
+  double epipolar_tol_px = 1.5;   // largest reprojection error of a front/mirror pair, px
   double near_mm = 150;           // nearest plausible marker depth, mm
   double far_mm = 3000;           // farthest plausible marker depth, mm
-  double ambiguity_margin = 1.0;  // a second candidate within this much normalised cost of the
-                                  // chosen one makes the pair ambiguous, unitless
+  double ambiguity_margin_px = 0.5;  // a second candidate whose reprojection error is within
+                                     // this of the chosen one makes the pair ambiguous, px
   bool Check(std::string* why) const;
 };
 

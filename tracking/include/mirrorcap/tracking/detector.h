@@ -37,6 +37,8 @@ struct DetectorOptions {
                                 // (full resolution on the first frame, then 2 if every dot's
                                 // core is at least 20 px^2)
   int border_margin_px = 1;     // blobs within this of a view's border are partial, px
+  double trusted_roundness = 0.3;  // flatter blobs (grazing views, a dot half behind the
+                                   // face's edge) are detected but marked partial, unitless
   CentroidMethod centroid = CentroidMethod::kCoverage;
 
   bool Check(std::string* why) const;
@@ -48,7 +50,8 @@ struct Detection {
   double core_area_px = 0;         // pixels inside the colour range, px^2
   double major_px = 0, minor_px = 0;  // semi-axes of the moment ellipse, px
   double roundness = 0;            // minor / major, unitless
-  bool partial = false;            // touches the view border: centre biased
+  bool partial = false;            // touches the view border or flatter than trusted_roundness:
+                                   // centre biased
 };
 
 class MarkerDetector {

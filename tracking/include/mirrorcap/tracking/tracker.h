@@ -50,10 +50,11 @@ struct TrackerOptions {
   bool optical_flow = true;         // pyramidal LK as the second predictor
   int flow_window_px = 21;          // LK window side, px
   int flow_levels = 3;              // LK pyramid levels above the base
-  double reacquire_px = 12;         // no rig: radius around the last position where a lost
-                                    // marker may be picked up again (flagged jumped), px
+  double reacquire_px = 0;          // no rig: radius around the last position where a lost
+                                    // marker may be picked up again (flagged jumped), px; 0:
+                                    // never (a lost marker stays lost for the operator)
   double reacquire_rig_px = 5;      // rig: radius around the projected 3D position, px
-  double consistency_tol_px = 4;    // rig: front/mirror pair reprojection error limit, px
+  double consistency_tol_px = 2;    // rig: front/mirror pair reprojection error limit, px
   double max_lost_fraction = 0.5;   // a pass stops at a frame where more than this fraction of
                                     // the tracks is lost or ambiguous, unitless (1 = never)
 
