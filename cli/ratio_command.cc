@@ -1,0 +1,78 @@
+// `mirrorcap ratio`: expression ratio images (and normal maps) of a tracked session
+// (docs/details.md).
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "commands.h"
+#include "mirrorcap/common/errors.h"
+#include "mirrorcap/details/details_job.h"
+#include "mirrorcap/details/session_input.h"
+
+namespace mirrorcap::cli {
+
+namespace {
+
+// A one-line progress bar on stderr.
+bool PrintProgress(const char* what, int done, int total) {
+  const int width = 30, filled = total > 0 ? done * width / total : width;
+  std::fprintf(stderr, "\r%s [%s%s] %d/%d", what, std::string(filled, '#').c_str(),
+               std::string(width - filled, '.').c_str(), done, total);
+  if (done >= total) std::fprintf(stderr, "\n");
+  std::fflush(stderr);
+  return true;
+}
+
+void AddRatioCommand(CLI::App& app, Runner& run) {
+  struct Options {
+    std::string session, out, input;
+    RatioJobOptions job;
+    bool plain = false, use_interpolated = false;
+  };
+  auto o = std::make_shared<Options>();
+  CLI::App* cmd = app.add_subcommand("ratio", "Ratio images (and normal maps) of a tracked session");
+  cmd->add_option("--session", o->session, "Session folder (tracks2d.csv, layout.json, frames)")->required();
+  cmd->add_option("--out", o->out, "Output folder (ratio/, normal/ are created)")->required();
+  cmd->add_option("--input", o->input, "Frames (folder or video) if not in the session");
+  cmd->add_option("--every", o->job.every, "Keyframe spacing; in-betweens cosine-interpolated")->default_val(1);
+  cmd->add_option("--k", o->job.details.rbf.k_px, "RBF kernel scale k of exp(-r/k), px")->default_val(64.0);
+  cmd->add_flag("--normals", o->job.normals, "Also write normal maps");
+  cmd->add_option("--strength", o->job.normal.strength, "Normal-map relief per unit ln(ratio), px")->default_val(8.0);
+  cmd->add_flag("--directx", o->job.normal.directx, "DirectX normal maps (+y down)");
+  cmd->add_option("--neutral", o->job.neutral_frame, "Neutral frame index")->default_val(0);
+  cmd->add_flag("--plain", o->plain, "The paper's plain RBF warp: no dense refinement, no confidence");
+  cmd->add_option("--smooth", o->job.details.ratio.smooth_sigma_px, "Ratio smoothing sigma, px (0 = off)")->default_val(1.0);
+  cmd->add_option("--marker-radius", o->job.details.ratio.marker_radius_px, "Masked disc per marker, px (0 = estimate)")->default_val(0.0);
+  cmd->add_flag("--previews", o->job.previews, "Write 16-bit PNG previews");
+  cmd->add_flag("--confidence", o->job.confidence_maps, "Write per-frame confidence PNGs");
+  cmd->add_flag("--use-interpolated", o->use_interpolated, "Also use interpolated marker positions");
+  cmd->callback([o, &run] {
+    run = [o] {
+      if (o->plain) {
+        o->job.details.refine.mode = RefineMode::kNone;
+        o->job.details.refine.confidence = false;
+      }
+      std::string why;
+      Require(o->job.Check(&why), "ratio", why);
+      DetailsSession s = LoadDetailsSession(o->session, o->input, o->use_interpolated);
+      const RatioJobSummary sum = RunRatioJob(s.input, o->job, o->out, [](int d, int t) {
+        return PrintProgress("ratio", d, t);
+      });
+      std::printf("ratio: %s, %d frames (%d keyframes), marker radius %.1f px, mask %.1f %% of the image, "
+                  "dropped %.1f %%, refine rms %.2f px\n",
+                  sum.termination.c_str(), sum.frames_written, sum.keyframes, sum.marker_radius_px,
+                  100 * sum.mask_fraction, 100 * sum.mean_dropped_fraction, sum.mean_refine_rms_px);
+      if (!sum.failed_keyframes.empty()) {
+        std::printf("warning: %zu keyframes could not be warped (bridged by the last good one)\n",
+                    sum.failed_keyframes.size());
+      }
+    };
+  });
+}
+
+}  // namespace
+
+MIRRORCAP_REGISTER_COMMAND(60, AddRatioCommand);
+
+}  // namespace mirrorcap::cli

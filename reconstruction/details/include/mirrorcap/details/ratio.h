@@ -1,0 +1,123 @@
+#pragma once
+// Expression ratio images (Tu et al. section 4.1, after Liu et al.): every frame's front view is
+// warped onto the neutral frame's geometry and divided by the neutral frame, per colour channel
+// and as luminance: R_i(p) = F_i(W_i(p)) / F_0(p).
+//
+// The warp is the paper's RBF warp through the tracked markers (rbf_warp.h), optionally
+// refined densely (an optical flow on log-intensity high-passes between the RBF-warped frame
+// and the neutral frame, smoothed so it cannot absorb wrinkles), and every pixel gets a
+// registration confidence: pixels where the remaining alignment uncertainty times the neutral
+// image's relative gradient would make a false crease larger than `max_false_ratio` are
+// dropped and refilled from their trusted neighbours. Markers are masked and filled in both
+// images before the division. All coordinates are full-image px; outputs are full-image size
+// in the neutral frame's pixel coordinates.
+// Thread-safety: option structs and free functions are reentrant; RatioExtractor is
+// thread-bound (it caches the factorised RBF system).
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core/mat.hpp>
+#include <opencv2/core/types.hpp>
+
+#include "mirrorcap/details/rbf_warp.h"
+
+namespace mirrorcap {
+
+// Marker positions of one frame in full-image px, keyed by marker label. Absent = not usable.
+using MarkerSet = std::map<std::string, cv::Point2d>;
+
+struct RatioOptions {
+  double dark_level = 10.0;        // neutral luminance below this is not divided, 8-bit levels
+  double marker_radius_px = 0;     // disc masked and filled per marker, px (0 = estimate)
+  double marker_margin_px = 2.0;   // added to an estimated radius (blur, anti-aliasing), px
+  double mask_margin_px = 0;       // face mask = marker hull grown by this, px (< 0 shrinks)
+  double smooth_sigma_px = 1.0;    // Gaussian smoothing of the ratio (Liu et al.), px (0 = off)
+  double max_ratio = 8.0;          // ratios are clamped to [0, max_ratio], unitless
+  bool Check(std::string* why) const;
+};
+
+enum class RefineMode { kNone, kFlow };  // kNone: the paper's plain RBF warp
+
+struct RefineOptions {
+  RefineMode mode = RefineMode::kFlow;
+  double highpass_sigma_px = 6.0;   // log-intensity high-pass before the flow, px
+  double smooth_sigma_px = 8.0;     // regularisation: weighted Gaussian of the raw flow, px
+  double max_residual_px = 10.0;    // refined residual is clamped to this length, px
+  bool confidence = true;           // drop and refill untrusted pixels
+  double base_uncertainty_px = 0.3; // alignment uncertainty assumed everywhere, px
+  double max_false_ratio = 0.03;    // drop where |grad ln F_0| * uncertainty exceeds this
+  double fill_sigma_px = 6.0;       // refill of dropped pixels: Gaussian of trusted ratios, px
+  bool Check(std::string* why) const;
+};
+
+struct DetailOptions {
+  RbfOptions rbf;
+  RatioOptions ratio;
+  RefineOptions refine;
+  bool Check(std::string* why) const;
+};
+
+// --- building blocks (exposed for tests and the GUI) ------------------------------------
+
+// Face mask (CV_8U, 255 inside): `polygon` if it has >= 3 vertices, else the convex hull of
+// `markers` grown by margin_px; intersected with `view_mask` when that is not empty.
+cv::Mat FaceMask(cv::Size size, const std::vector<cv::Point2d>& markers, double margin_px,
+                 const std::vector<cv::Point2d>& polygon, const cv::Mat& view_mask);
+
+// Estimates the dot radius (px) from the neutral image: where the colour along rings around
+// each marker settles to the surrounding skin. Returns the median over markers (>= 1 px).
+double EstimateMarkerRadius(const cv::Mat& image_bgr, const std::vector<cv::Point2d>& markers);
+
+// Replaces every disc (centre, radius_px) in `image` (any type, 1-4 channels) by a smooth fill
+// from the pixels just outside it (normalised convolution over a local window).
+void FillDiscs(cv::Mat& image, const std::vector<cv::Point2d>& centres, double radius_px);
+
+// Luminance (Rec. 601 weights) of a BGR float image.
+cv::Mat Luminance(const cv::Mat& bgr32f);
+
+// Cosine interpolation between keyframes a (t = 0) and b (t = 1): w = (1 - cos(pi t)) / 2.
+cv::Mat CosineBlend(const cv::Mat& a, const cv::Mat& b, double t);
+
+// --- per-frame extraction ------------------------------------------------------------------
+
+struct FrameDetails {
+  bool ok = false;
+  std::string message;   // why the frame failed (e.g. too few markers), or "ok"
+  cv::Mat ratio;         // CV_32FC3 B,G,R ratios; 1 outside the mask
+  cv::Mat ratio_luma;    // CV_32F luminance ratio; 1 outside the mask
+  cv::Mat confidence;    // CV_32F in [0, 1] registration confidence (1 everywhere if off)
+  cv::Mat warp_map;      // CV_32FC2: neutral px -> this frame's px (the warp actually used)
+  cv::Mat warped;        // CV_32FC3 the frame's front view in neutral coordinates (filled)
+  int markers_used = 0;
+  double refine_rms_px = 0;   // RMS of the dense correction inside the mask, px
+  double dropped_fraction = 0;  // fraction of mask pixels with confidence < 0.5
+};
+
+class RatioExtractor {
+ public:
+  // `neutral_bgr`: the neutral frame (CV_8UC3 or CV_16UC3); `neutral_markers`: its front-view
+  // markers; `view_mask`: the front view's polygon mask (empty = whole image); `face_polygon`:
+  // an edited face mask (empty = marker hull). Throws InputError (naming `context`) when the
+  // options are invalid or the neutral markers cannot carry an RBF warp.
+  RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neutral_markers,
+                 const cv::Mat& view_mask, const std::vector<cv::Point2d>& face_polygon,
+                 const DetailOptions& options, const std::string& context);
+  ~RatioExtractor();
+
+  // Ratio of one frame against the neutral one. Markers absent from either set are ignored;
+  // a frame whose markers cannot carry a warp returns ok = false with the reason.
+  FrameDetails Process(const cv::Mat& frame_bgr, const MarkerSet& markers);
+
+  const cv::Mat& mask() const;     // CV_8U 255 where ratios are valid (face, not dark)
+  double marker_radius_px() const;
+  const cv::Mat& neutral() const;  // CV_32FC3, markers filled
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace mirrorcap

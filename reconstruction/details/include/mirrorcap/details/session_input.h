@@ -1,0 +1,40 @@
+#pragma once
+// Reads what the detail jobs need from a session folder. Interim reader (until the tracking
+// module's session API, tracking/session.h, exists; then it should delegate to LoadSession):
+//   <session>/tracks2d.csv   2D tracks (docs/tracking.md), required
+//   <session>/layout.json    view layout (optional: whole image = front view)
+//   frames: `input` if given, else <session>/frames/ (image folder) or the first of
+//           <session>/input.{mkv,avi,mp4} that exists
+// The front view is the layout's first non-mirror view. Markers per frame are the front-view
+// observations with status tracked or manual (and interpolated when asked).
+// Thread-safety: reentrant; the returned source is thread-bound.
+
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mirrorcap/capture/frame_source.h"
+#include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/details/details_job.h"
+#include "mirrorcap/tracking/tracks.h"
+
+namespace mirrorcap {
+
+struct DetailsSession {
+  std::unique_ptr<FrameSource> source;
+  ViewLayout layout;
+  std::string front_view;
+  DetailsInput input;  // input.source points into `source`
+};
+
+// Front-view markers per frame (index = frame, `frame_count` entries).
+std::vector<MarkerSet> FrontMarkersFromTracks(const Tracks2D& tracks, const std::string& view,
+                                              int frame_count, bool use_interpolated);
+
+// Throws InputError naming the missing or bad file.
+DetailsSession LoadDetailsSession(const std::filesystem::path& session_dir,
+                                  const std::filesystem::path& input = {},
+                                  bool use_interpolated = false);
+
+}  // namespace mirrorcap
