@@ -16,8 +16,9 @@ add_compile_options(-Wall -Wextra)
 # Qt and libcamera both use 'signals'/'slots'; keep them as plain identifiers everywhere.
 add_compile_definitions(QT_NO_KEYWORDS)
 
-find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio calib3d aruco)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs videoio video calib3d features2d aruco)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Ceres 2.1 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(CLI11 REQUIRED)

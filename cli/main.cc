@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   CLI::App app{"MirrorCap: facial performance capture with a mirror rig"};
   app.set_version_flag("--version", std::string("mirrorcap ") + MIRRORCAP_VERSION);
   app.require_subcommand(1);
+  app.fallthrough();  // global flags (-v) may follow the subcommand
   bool verbose = false;
   app.add_flag("-v,--verbose", verbose, "More log output");
 

@@ -1,0 +1,131 @@
+#include "mirrorcap/calib/target_detection.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/aruco/charuco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+namespace {
+
+// Grey crop with everything outside the view's polygon set to mid-grey, so a board seen in
+// another view (inside this view's bounding box) cannot be detected here.
+cv::Mat MaskedGrey(const ViewCrop& crop) {
+  cv::Mat grey;
+  if (crop.image.channels() == 3) cv::cvtColor(crop.image, grey, cv::COLOR_BGR2GRAY);
+  else grey = crop.image.clone();
+  if (grey.depth() == CV_16U) grey.convertTo(grey, CV_8U, 1.0 / 257);
+  grey.setTo(cv::Scalar(128), crop.mask == 0);
+  return grey;
+}
+
+bool AllInsideMask(const std::vector<cv::Point2f>& pts, const cv::Mat& mask, int margin) {
+  cv::Mat inner;
+  cv::erode(mask, inner, cv::getStructuringElement(cv::MORPH_RECT, {2 * margin + 1, 2 * margin + 1}));
+  for (const auto& p : pts) {
+    const int x = cvRound(p.x), y = cvRound(p.y);
+    if (x < 0 || y < 0 || x >= inner.cols || y >= inner.rows || inner.at<uchar>(y, x) == 0)
+      return false;
+  }
+  return true;
+}
+
+// Refinement window: a bit under half the smallest distance between neighbouring corners, so
+// the window never reaches the next corner.
+cv::Size SubPixWindow(const std::vector<cv::Point2f>& corners, int per_row) {
+  double min_d = 1e9;
+  for (size_t i = 0; i + 1 < corners.size(); ++i) {
+    if ((i + 1) % per_row != 0) min_d = std::min(min_d, cv::norm(corners[i] - corners[i + 1]));
+    if (i + per_row < corners.size()) min_d = std::min(min_d, cv::norm(corners[i] - corners[i + per_row]));
+  }
+  const int half = std::clamp(static_cast<int>(min_d * 0.4), 2, 11);
+  return {half, half};
+}
+
+std::optional<TargetDetection> DetectChessboard(const ViewCrop& crop, const cv::Mat& grey,
+                                                const TargetSpec& target) {
+  const cv::Size pattern(target.CornersPerRow(), target.CornersPerColumn());
+  std::vector<cv::Point2f> corners;
+  const int flags = cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_FAST_CHECK;
+  // The classic detector is the more accurate after refinement; the sector-based one finds
+  // strongly foreshortened boards (grazing mirror views) that the classic one misses.
+  if (!cv::findChessboardCorners(grey, pattern, corners, flags) &&
+      !cv::findChessboardCornersSB(grey, pattern, corners,
+                                   cv::CALIB_CB_NORMALIZE_IMAGE | cv::CALIB_CB_EXHAUSTIVE)) {
+    return std::nullopt;
+  }
+  if (!AllInsideMask(corners, crop.mask, 3)) return std::nullopt;
+  cv::cornerSubPix(grey, corners, SubPixWindow(corners, pattern.width), {-1, -1},
+                   cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 1e-4));
+  TargetDetection det;
+  det.view = crop.view;
+  for (size_t i = 0; i < corners.size(); ++i) {
+    det.ids.push_back(static_cast<int>(i));
+    det.px.push_back(crop.ToFull({corners[i].x, corners[i].y}));
+  }
+  return det;
+}
+
+cv::Ptr<cv::aruco::Dictionary> DictionaryByName(const std::string& name) {
+  static const std::pair<const char*, cv::aruco::PREDEFINED_DICTIONARY_NAME> kNames[] = {
+      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},     {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
+      {"DICT_4X4_250", cv::aruco::DICT_4X4_250},   {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
+      {"DICT_5X5_50", cv::aruco::DICT_5X5_50},     {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
+      {"DICT_5X5_250", cv::aruco::DICT_5X5_250},   {"DICT_5X5_1000", cv::aruco::DICT_5X5_1000},
+      {"DICT_6X6_50", cv::aruco::DICT_6X6_50},     {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
+      {"DICT_6X6_250", cv::aruco::DICT_6X6_250},   {"DICT_6X6_1000", cv::aruco::DICT_6X6_1000},
+      {"DICT_7X7_50", cv::aruco::DICT_7X7_50},     {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
+      {"DICT_7X7_250", cv::aruco::DICT_7X7_250},   {"DICT_7X7_1000", cv::aruco::DICT_7X7_1000},
+      {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
+  };
+  for (const auto& [n, id] : kNames)
+    if (name == n) return cv::aruco::getPredefinedDictionary(id);
+  throw InputError("--target: unknown ArUco dictionary '" + name + "' (e.g. DICT_5X5_100)");
+}
+
+std::optional<TargetDetection> DetectCharuco(const ViewCrop& crop, const cv::Mat& grey,
+                                             const TargetSpec& target) {
+  auto dictionary = DictionaryByName(target.dictionary);
+  auto board = cv::aruco::CharucoBoard::create(target.cols, target.rows,
+                                               static_cast<float>(target.square_mm),
+                                               static_cast<float>(target.marker_mm), dictionary);
+  std::vector<int> marker_ids;
+  std::vector<std::vector<cv::Point2f>> marker_corners, rejected;
+  auto params = cv::aruco::DetectorParameters::create();
+  cv::aruco::detectMarkers(grey, dictionary, marker_corners, marker_ids, params, rejected);
+  if (marker_ids.size() < 2) return std::nullopt;
+  std::vector<cv::Point2f> corners;
+  std::vector<int> ids;
+  cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, grey, board, corners, ids);
+  if (ids.size() < 6) return std::nullopt;
+  TargetDetection det;
+  det.view = crop.view;
+  det.ids_are_exact = true;
+  cv::Mat inner;
+  cv::erode(crop.mask, inner, cv::getStructuringElement(cv::MORPH_RECT, {7, 7}));
+  for (size_t i = 0; i < ids.size(); ++i) {
+    const int x = cvRound(corners[i].x), y = cvRound(corners[i].y);
+    if (x < 0 || y < 0 || x >= inner.cols || y >= inner.rows || !inner.at<uchar>(y, x)) continue;
+    det.ids.push_back(ids[i]);
+    det.px.push_back(crop.ToFull({corners[i].x, corners[i].y}));
+  }
+  if (det.ids.size() < 6) return std::nullopt;
+  return det;
+}
+
+}  // namespace
+
+std::optional<TargetDetection> DetectTargetInView(const cv::Mat& frame, const ViewLayout& layout,
+                                                  int view, const TargetSpec& target) {
+  ViewCrop crop = ExtractView(frame, layout, view, /*unmirror=*/true);
+  cv::Mat grey = MaskedGrey(crop);
+  return target.kind == TargetSpec::Kind::kChessboard ? DetectChessboard(crop, grey, target)
+                                                      : DetectCharuco(crop, grey, target);
+}
+
+}  // namespace mirrorcap
