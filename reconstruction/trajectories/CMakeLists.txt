@@ -10,6 +10,7 @@ add_library(mirrorcap_trajectories
   src/c3d_export.cc
   src/trc_export.cc
   src/reconstruct.cc
+  src/session_input.cc
 )
 target_include_directories(mirrorcap_trajectories
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
@@ -21,7 +22,8 @@ target_link_libraries(mirrorcap_trajectories
 # exists, else depend on its headers alone.
 if(TARGET mirrorcap_tracking)
   target_link_libraries(mirrorcap_trajectories PUBLIC mirrorcap_tracking)
-  target_compile_definitions(mirrorcap_trajectories PUBLIC MIRRORCAP_HAVE_TRACKING_LIB=1)
 else()
   target_include_directories(mirrorcap_trajectories PUBLIC ${PROJECT_SOURCE_DIR}/tracking/include)
 endif()
+# The interim session reader (session_input.cc) opens the frames and reads tracks2d.csv.
+target_link_libraries(mirrorcap_trajectories PRIVATE mirrorcap_capture)

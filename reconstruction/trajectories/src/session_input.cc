@@ -1,0 +1,43 @@
+#include "mirrorcap/trajectories/session_input.h"
+
+#include "mirrorcap/capture/frame_source.h"
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+
+namespace fs = std::filesystem;
+
+ReconstructInput LoadReconstructSession(const fs::path& dir, const fs::path& input) {
+  Require(fs::is_directory(dir), dir.string(), "session folder not found");
+  const fs::path rig_path = dir / "rig.json";
+  Require(fs::exists(rig_path), rig_path.string(),
+          "missing: the session has no calibrated rig (run mirrorcap calibrate first)");
+  const fs::path tracks_path = dir / "tracks2d.csv";
+  Require(fs::exists(tracks_path), tracks_path.string(), "missing (track the take first)");
+  fs::path frames = input;
+  if (frames.empty()) {
+    if (fs::is_directory(dir / "frames")) frames = dir / "frames";
+    for (const char* name : {"input.mkv", "input.avi", "input.mp4"})
+      if (frames.empty() && fs::exists(dir / name)) frames = dir / name;
+  }
+  Require(!frames.empty(), dir.string(),
+          "no frames (frames/ or input.mkv/.avi/.mp4; or pass --input)");
+
+  ReconstructInput in;
+  in.context = dir.string();
+  in.rig = LoadRig(rig_path);
+  const auto source = OpenReplay(frames);
+  in.input_size = source->FrameSize();
+  in.frame_count = source->FrameCount();
+  in.rate_hz = source->Fps();
+  const Tracks2D tracks = LoadTracks2D(tracks_path);
+  in.observations = tracks.All();
+  in.markers = tracks.Markers();
+  for (const Observation& o : in.observations)
+    Require(o.frame < in.frame_count, tracks_path.string(),
+            "frame " + std::to_string(o.frame) + " is past the last frame of " +
+                source->Describe());
+  return in;
+}
+
+}  // namespace mirrorcap
