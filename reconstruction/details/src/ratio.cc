@@ -40,7 +40,7 @@ bool RatioOptions::Check(std::string* why) const {
   if (!(dark_level >= 0)) return Fail(why, "dark_level must be >= 0");
   if (!(marker_radius_px >= 0 && marker_radius_px <= 100)) return Fail(why, "marker_radius_px must be in [0, 100]");
   if (!(marker_margin_px >= 0)) return Fail(why, "marker_margin_px must be >= 0");
-  if (!std::isfinite(mask_margin_px)) return Fail(why, "mask_margin_px must be finite");
+  if (!std::isfinite(mask_margin_px) || mask_margin_px < -1) return Fail(why, "mask_margin_px must be >= 0 (or -1 for automatic)");
   if (!(smooth_sigma_px >= 0 && smooth_sigma_px <= 50)) return Fail(why, "smooth_sigma_px must be in [0, 50]");
   if (!(max_ratio > 1)) return Fail(why, "max_ratio must be > 1");
   return true;
@@ -267,7 +267,19 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   m.neutral = ToFloatLevels(neutral_bgr);
   FillDiscs(m.neutral, pts, m.radius_px);
   m.neutral_luma = Luminance(m.neutral);
-  m.mask = FaceMask(m.size, pts, options.ratio.mask_margin_px, face_polygon, m.view_mask);
+  double margin = options.ratio.mask_margin_px;
+  if (margin < 0) {  // automatic: half the median nearest-neighbour spacing of the markers
+    std::vector<double> nn;
+    for (size_t i = 0; i < pts.size(); ++i) {
+      double best = 1e9;
+      for (size_t j = 0; j < pts.size(); ++j)
+        if (j != i) best = std::min(best, cv::norm(pts[i] - pts[j]));
+      nn.push_back(best);
+    }
+    std::nth_element(nn.begin(), nn.begin() + nn.size() / 2, nn.end());
+    margin = 0.5 * nn[nn.size() / 2];
+  }
+  m.mask = FaceMask(m.size, pts, margin, face_polygon, m.view_mask);
   cv::Mat bright = m.neutral_luma >= options.ratio.dark_level;
   cv::bitwise_and(m.mask, bright, m.mask);
   m.marker_holes = cv::Mat::zeros(m.size, CV_8U);

@@ -33,7 +33,8 @@ struct RatioOptions {
   double dark_level = 10.0;        // neutral luminance below this is not divided, 8-bit levels
   double marker_radius_px = 0;     // disc masked and filled per marker, px (0 = estimate)
   double marker_margin_px = 2.0;   // added to an estimated radius (blur, anti-aliasing), px
-  double mask_margin_px = 0;       // face mask = marker hull grown by this, px (< 0 shrinks)
+  double mask_margin_px = -1;      // face mask = marker hull grown by this, px (-1: half the
+                                   // median marker spacing; the face extends past its markers)
   double smooth_sigma_px = 1.0;    // Gaussian smoothing of the ratio (Liu et al.), px (0 = off)
   double max_ratio = 8.0;          // ratios are clamped to [0, max_ratio], unitless
   bool Check(std::string* why) const;
