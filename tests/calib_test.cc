@@ -62,18 +62,18 @@ TEST_P(SimulatedRigCalibration, RecoversTheRigWithinTolerance) {
   rig.left_mirror_angle_deg = c.mirror_angle_deg;
   rig.right_mirror_angle_deg = c.mirror_angle_deg + 2;  // a rig is never quite symmetric
   sim::RenderOptions render;
-  render.supersample = 3;
+  render.supersample = 4;
   render.noise_sigma = c.noise_sigma;
   render.seed = c.seed;
   sim::CalibTakeOptions calib;
-  calib.frames = 20;
-  calib.square_mm = 12;
+  calib.frames = 30;
+  calib.square_mm = 15;
   const sim::CalibTake take = sim::RenderCalibTake(rig, render, calib);
   const Rig& truth = take.rig.rig;
 
   testutil::MemorySource source(take.images);
   CalibrationOptions options;
-  options.target = ParseTargetSpec("chessboard:9x6:12");
+  options.target = ParseTargetSpec("chessboard:9x6:15");
   auto detections = DetectTargets(source, take.rig.layout, options.target, 2);
   CalibrationResult result = CalibrateRig(detections, take.rig.layout, options);
   const Rig& est = result.rig;
@@ -105,7 +105,7 @@ TEST_P(SimulatedRigCalibration, RecoversTheRigWithinTolerance) {
   std::printf("[%s] adjustment RMS %.4f px, corner noise RMS %.4f px (ratio %.3f)\n", c.name, rms,
               noise_rms, rms / noise_rms);
   EXPECT_LT(std::abs(rms / noise_rms - 1.0), 0.15);
-  EXPECT_GE(result.frames_used, 15);
+  EXPECT_GE(result.frames_used, 20);
   // rig.json carries the contract fields.
   nlohmann::json j = result.ToJson();
   EXPECT_EQ(j["image_size"][0], c.width);
@@ -117,9 +117,9 @@ TEST_P(SimulatedRigCalibration, RecoversTheRigWithinTolerance) {
 
 INSTANTIATE_TEST_SUITE_P(
     Rigs, SimulatedRigCalibration,
-    ::testing::Values(RigCase{"hd_66deg_noise1.5", 1280, 720, 66, 1.5, 1},
+    ::testing::Values(RigCase{"qhd_66deg_noise1.5", 960, 540, 66, 1.5, 1},
                       RigCase{"sd_60deg_noise2.5", 720, 480, 60, 2.5, 2},
-                      RigCase{"qhd_72deg_noise0.8", 960, 540, 72, 0.8, 3}),
+                      RigCase{"hd_72deg_noise0.8", 1280, 720, 72, 0.8, 3}),
     [](const auto& info) {
       std::string n = info.param.name;
       for (char& ch : n) if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';

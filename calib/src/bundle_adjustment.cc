@@ -1,6 +1,7 @@
 #include "bundle_adjustment.h"
 
 #include <cmath>
+#include <memory>
 
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
@@ -109,10 +110,11 @@ BaResult SolveBundleAdjustment(BaProblem& p, const BaOptions& options) {
   result.residuals_px = ComputeResiduals(p);
 
   if (options.compute_covariance && summary.IsSolutionUsable()) {
+    // Sparse QR is fast at this shape; dense SVD copes with a rank-deficient Jacobian (a
+    // degenerate take) where QR gives up.
     ceres::Covariance::Options cov_options;
-    cov_options.algorithm_type = ceres::DENSE_SVD;
-    cov_options.null_space_rank = -1;
-    ceres::Covariance covariance(cov_options);
+    cov_options.algorithm_type = ceres::SPARSE_QR;
+    auto covariance = std::make_unique<ceres::Covariance>(cov_options);
     std::vector<const double*> blocks;
     if (!options.fix_intrinsics) blocks.push_back(intrinsics);
     for (size_t v = 0; v < p.planes.size(); ++v) {
@@ -122,7 +124,14 @@ BaResult SolveBundleAdjustment(BaProblem& p, const BaOptions& options) {
     }
     std::vector<std::pair<const double*, const double*>> pairs;
     for (const double* b : blocks) pairs.emplace_back(b, b);
-    if (!blocks.empty() && covariance.Compute(pairs, &problem)) {
+    bool computed = !blocks.empty() && covariance->Compute(pairs, &problem);
+    if (!computed && !blocks.empty()) {
+      cov_options.algorithm_type = ceres::DENSE_SVD;
+      cov_options.null_space_rank = -1;
+      covariance = std::make_unique<ceres::Covariance>(cov_options);
+      computed = covariance->Compute(pairs, &problem);
+    }
+    if (computed) {
       // Residuals are in px; scale the covariance by the residual variance per degree of
       // freedom so the deviations reflect the measured noise, not unit noise.
       const double dof = std::max<double>(1, 2.0 * p.observations.size() - summary.num_effective_parameters);
@@ -130,7 +139,7 @@ BaResult SolveBundleAdjustment(BaProblem& p, const BaOptions& options) {
       result.has_stddev = true;
       if (!options.fix_intrinsics) {
         double cov[81];
-        covariance.GetCovarianceBlock(intrinsics, intrinsics, cov);
+        covariance->GetCovarianceBlock(intrinsics, intrinsics, cov);
         for (int i = 0; i < 9; ++i) result.intrinsics_stddev[i] = std::sqrt(std::max(0.0, cov[i * 10] * sigma2));
       }
       result.normal_stddev_deg.assign(p.planes.size(), 0.0);
@@ -138,8 +147,8 @@ BaResult SolveBundleAdjustment(BaProblem& p, const BaOptions& options) {
       for (size_t v = 0; v < p.planes.size(); ++v) {
         if (!plane_used[v]) continue;
         double cov_n[4], cov_d;
-        covariance.GetCovarianceBlockInTangentSpace(p.planes[v].data(), p.planes[v].data(), cov_n);
-        covariance.GetCovarianceBlock(&p.planes[v][3], &p.planes[v][3], &cov_d);
+        covariance->GetCovarianceBlockInTangentSpace(p.planes[v].data(), p.planes[v].data(), cov_n);
+        covariance->GetCovarianceBlock(&p.planes[v][3], &p.planes[v][3], &cov_d);
         // The sphere's tangent space is in radians of rotation of the normal.
         result.normal_stddev_deg[v] = std::sqrt(std::max(0.0, (cov_n[0] + cov_n[3]) * sigma2)) * 180.0 / M_PI;
         result.d_stddev_mm[v] = std::sqrt(std::max(0.0, cov_d * sigma2));
