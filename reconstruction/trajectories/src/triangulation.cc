@@ -126,11 +126,13 @@ bool LinearFromRays(const RigModel& model, const Obs* obs, int n, Eigen::Vector3
 }
 
 using Jet3 = ceres::Jet<double, 3>;
+// At most 2 residuals per view: fixed capacity, so the inner loop never allocates.
+using Jacobian = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::ColMajor, 2 * kMaxTrajectoryViews, 3>;
 
 // Residuals (2 per observation) and their Jacobian at `point`; false if the point is behind
 // a (virtual) camera.
 bool Evaluate(const RigModel& model, const Obs* obs, int n, const Eigen::Vector3d& point,
-              double* residuals, Eigen::Matrix<double, Eigen::Dynamic, 3>* jacobian) {
+              double* residuals, Jacobian* jacobian) {
   Jet3 x[3];
   for (int k = 0; k < 3; ++k) x[k] = Jet3(point[k], k);
   for (int i = 0; i < n; ++i) {
@@ -146,17 +148,18 @@ bool Evaluate(const RigModel& model, const Obs* obs, int n, const Eigen::Vector3
 
 // Levenberg-Marquardt on the 3 coordinates. Written here because a ceres::Problem per point
 // costs more than the whole solve of 3 unknowns; the derivatives still come from Ceres' Jets.
+// Leaves the residuals at the solution in `r` (2 per observation).
 bool RefineLm(const RigModel& model, const Obs* obs, int n, int max_iterations,
-              Eigen::Vector3d* point) {
+              Eigen::Vector3d* point, double* r) {
   const int m = 2 * n;
-  Eigen::Matrix<double, Eigen::Dynamic, 3> J(m, 3);
-  double r[2 * kMaxTrajectoryViews], r_new[2 * kMaxTrajectoryViews];
+  Jacobian J(m, 3);
+  double r_new[2 * kMaxTrajectoryViews];
   if (!Evaluate(model, obs, n, *point, r, &J)) return false;
   double cost = 0;
   for (int i = 0; i < m; ++i) cost += r[i] * r[i];
   double lambda = 1e-4;
   for (int it = 0; it < max_iterations; ++it) {
-    const Eigen::Map<const Eigen::VectorXd> rv(r, m);
+    const Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, 2 * kMaxTrajectoryViews, 1>> rv(r, m);
     const Eigen::Matrix3d H = J.transpose() * J;
     const Eigen::Vector3d g = J.transpose() * rv;
     Eigen::Matrix3d Hd = H;
@@ -164,7 +167,7 @@ bool RefineLm(const RigModel& model, const Obs* obs, int n, int max_iterations,
     const Eigen::Vector3d step = -Hd.ldlt().solve(g);
     if (!step.allFinite()) return false;
     const Eigen::Vector3d candidate = *point + step;
-    Eigen::Matrix<double, Eigen::Dynamic, 3> J_new(m, 3);
+    Jacobian J_new(m, 3);
     double cost_new = std::numeric_limits<double>::infinity();
     if (Evaluate(model, obs, n, candidate, r_new, &J_new)) {
       cost_new = 0;
@@ -177,7 +180,8 @@ bool RefineLm(const RigModel& model, const Obs* obs, int n, int max_iterations,
       const double decrease = cost - cost_new;
       cost = cost_new;
       lambda = std::max(lambda * 0.1, 1e-12);
-      if (step.norm() < 1e-9 * (1.0 + point->norm()) || decrease < 1e-14 * (1.0 + cost)) break;
+      // Converged: the step is below a nanometre, or the cost no longer moves.
+      if (step.norm() < 1e-6 || decrease <= 1e-12 * cost) break;
     } else {
       lambda *= 10.0;
       if (lambda > 1e8) break;
@@ -223,12 +227,13 @@ Solution Solve(const RigModel& model, const Obs* obs, int n, const Triangulation
   double angle_deg = 0;
   if (!LinearFromRays(model, obs, n, &s.point, &angle_deg)) return s;
   if (angle_deg < opt.min_ray_angle_deg) return s;
-  const bool refined = opt.use_ceres_solver
-                           ? RefineCeres(model, obs, n, opt.max_iterations, &s.point)
-                           : RefineLm(model, obs, n, opt.max_iterations, &s.point);
-  if (!refined) return s;
   double r[2 * kMaxTrajectoryViews];
-  if (!Evaluate(model, obs, n, s.point, r, nullptr)) return s;
+  if (opt.use_ceres_solver) {
+    if (!RefineCeres(model, obs, n, opt.max_iterations, &s.point)) return s;
+    if (!Evaluate(model, obs, n, s.point, r, nullptr)) return s;
+  } else if (!RefineLm(model, obs, n, opt.max_iterations, &s.point, r)) {
+    return s;
+  }
   for (int i = 0; i < n; ++i)
     if (!model.InFrontOfMirror(obs[i].view, s.point)) return s;
   s.geometry_ok = true;
@@ -339,7 +344,7 @@ void Undistort(const Rig& rig, const std::vector<cv::Point2d>& px, std::vector<c
   if (px.empty()) return;
   const cv::Mat dist(1, 5, CV_64F, const_cast<double*>(rig.camera.dist.data()));
   cv::undistortPoints(px, *xy, CameraMatrix(rig), dist, cv::noArray(), cv::noArray(),
-                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 1e-10));
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 8, 1e-9));
 }
 
 bool Usable(TrackStatus status, const TriangulationOptions& opt) {
