@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
+#include <tuple>
 #include <filesystem>
 #include <fstream>
 
@@ -127,6 +129,68 @@ TEST(SimCalib, ChessboardCornersMatchTruthOnTwoRigs) {
     EXPECT_GT(st.errors.size(), 100u);
     EXPECT_LT(max, 0.3) << "a detected corner is more than 0.3 px from its truth";
   }
+}
+
+// Largest per-pixel difference (8-bit levels) between two takes' frames, and how many pixels
+// differ at all.
+std::pair<double, long> FrameDifference(const std::vector<cv::Mat>& a, const std::vector<cv::Mat>& b) {
+  double worst = 0;
+  long differing = 0;
+  for (size_t f = 0; f < a.size(); ++f) {
+    cv::Mat d;
+    cv::absdiff(a[f], b[f], d);
+    worst = std::max(worst, cv::norm(d, cv::NORM_INF));
+    cv::Mat any;
+    cv::transform(d, any, cv::Matx13f(1, 1, 1));
+    differing += cv::countNonZero(any);
+  }
+  return {worst, differing};
+}
+
+double CpuSeconds() { return double(std::clock()) / CLOCKS_PER_SEC; }
+
+// The adaptive renderer against the reference (S x S everywhere): same pictures up to
+// rounding, in a fraction of the time.
+TEST(SimRender, AdaptiveSupersamplingMatchesReference) {
+  RigOptions rig;
+  rig.width_px = 480;
+  rig.height_px = 270;
+  rig.mirror_tilt_deg = 2;
+  RenderOptions reference;
+  reference.noise_sigma = 0;
+  reference.adaptive = false;
+  RenderOptions adaptive = reference;
+  adaptive.adaptive = true;
+  CalibTakeOptions calib;
+  calib.frames = 3;
+  calib.pose_attempts = 10;
+  double t0 = CpuSeconds();
+  const CalibTake ref_calib = RenderCalibTake(rig, reference, calib);
+  double t1 = CpuSeconds();
+  const CalibTake ada_calib = RenderCalibTake(rig, adaptive, calib);
+  double t2 = CpuSeconds();
+  auto [worst, differing] = FrameDifference(ref_calib.images, ada_calib.images);
+  const long pixels = long(rig.width_px) * rig.height_px * calib.frames;
+  std::printf("[sim] calib 480x270 x3: reference %.2f s CPU, adaptive %.2f s CPU; max difference "
+              "%.0f levels, %ld of %ld pixels differ\n", t1 - t0, t2 - t1, worst, differing, pixels);
+  EXPECT_LE(worst, 1.0);
+  EXPECT_LT(differing, pixels / 1000);
+  EXPECT_LT(t2 - t1, 0.5 * (t1 - t0));
+
+  FaceTakeOptions face;
+  face.frames = 2;
+  face.markers = 30;
+  t0 = CpuSeconds();
+  const FaceTake ref_face = RenderFaceTake(rig, reference, face);
+  t1 = CpuSeconds();
+  const FaceTake ada_face = RenderFaceTake(rig, adaptive, face);
+  t2 = CpuSeconds();
+  std::tie(worst, differing) = FrameDifference(ref_face.images, ada_face.images);
+  const long face_pixels = long(rig.width_px) * rig.height_px * face.frames;
+  std::printf("[sim] face 480x270 x2: reference %.2f s CPU, adaptive %.2f s CPU; max difference "
+              "%.0f levels, %ld of %ld pixels differ\n", t1 - t0, t2 - t1, worst, differing, face_pixels);
+  EXPECT_LE(worst, 1.0);
+  EXPECT_LT(differing, face_pixels / 100);
 }
 
 TEST(SimRig, ReflectionLayoutAndRayConsistency) {
