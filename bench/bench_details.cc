@@ -78,18 +78,21 @@ void RunPipeline(benchmark::State& state, const DetailOptions& o) {
   const Data& d = GetData();
   RatioExtractor ex(d.neutral, d.m0, {}, {}, o, "bench");
   NormalMapOptions no;
+  double dropped = 0;
   for (auto _ : state) {
     FrameDetails fd = ex.Process(d.frame, d.m1);
-    cv::Mat n = EncodeNormalMap(NormalsFromRatio(fd.ratio_luma, ex.mask(), no));
+    cv::Mat n = NormalMapImage(fd.ratio_luma, ex.mask(), no);
     benchmark::DoNotOptimize(n.data);
+    dropped = fd.dropped_fraction;
   }
+  state.counters["roi_px"] = ex.roi().area();
+  state.counters["dropped_fraction"] = dropped;
 }
 
 void BM_WarpRatioNormal_PlainRbf(benchmark::State& state) {
   DetailOptions o;
   o.refine.mode = RefineMode::kNone;
-  o.refine.confidence = false;
-  o.ratio.smooth_sigma_px = 0;
+  o.refine.confidence = false;  // `mirrorcap ratio --plain` (smoothing stays at its default)
   RunPipeline(state, o);
 }
 BENCHMARK(BM_WarpRatioNormal_PlainRbf)->Unit(benchmark::kMillisecond);

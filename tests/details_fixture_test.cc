@@ -1,7 +1,9 @@
-// Accuracy on the committed simulated face take (fixtures/data/face, docs/fixtures.md):
-// 640x360, 60 markers, noise sigma 1, dense truth for frames 0, 6 and 11. Markers are the
-// truth's front-view projections of the visible ones (perfect tracking), so what is measured is
-// the warp, the ratio and the normal maps themselves.
+// Accuracy against the simulator's ground truth (docs/fixtures.md): the committed face take
+// (fixtures/data/face: 640x360, 60 markers, noise sigma 1, dense truth for frames 0, 6 and 11,
+// forehead lines only ~6 px apart) and a 1280x720 take rendered here with
+// sim::RenderFaceTake (3 frames, dense truth for frames 0 and 2). Markers are the truth's
+// front-view projections of the visible ones (perfect tracking), so what is measured is the
+// warp, the ratio and the normal maps themselves.
 
 #include <cmath>
 #include <cstdio>
@@ -17,6 +19,7 @@
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/details/normal_map.h"
 #include "mirrorcap/details/ratio.h"
+#include "mirrorcap/sim/simulator.h"
 
 using namespace mirrorcap;
 namespace fs = std::filesystem;
@@ -26,12 +29,13 @@ namespace {
 const fs::path kDir = fs::path(MIRRORCAP_SOURCE_DIR) / "fixtures" / "data" / "face";
 
 struct Take {
+  fs::path dir;
   nlohmann::json truth;
   ViewLayout layout;
   cv::Mat face_mask;
-  cv::Mat Frame(int i) const { return cv::imread((kDir / truth["frames"][i]["image"].get<std::string>()).string()); }
+  cv::Mat Frame(int i) const { return cv::imread((dir / truth["frames"][i]["image"].get<std::string>()).string()); }
   cv::Mat Dense(int i, const char* key) const {
-    return cv::imread((kDir / truth["frames"][i][key].get<std::string>()).string(), cv::IMREAD_UNCHANGED);
+    return cv::imread((dir / truth["frames"][i][key].get<std::string>()).string(), cv::IMREAD_UNCHANGED);
   }
   MarkerSet Markers(int i) const {
     MarkerSet m;
@@ -44,14 +48,38 @@ struct Take {
   }
 };
 
+const Take* OpenTake(const fs::path& dir) {
+  if (!fs::exists(dir / "face_truth.json")) return nullptr;
+  auto* t = new Take;
+  t->dir = dir;
+  t->truth = ReadJsonFile(dir / "face_truth.json");
+  t->layout = LoadLayout(dir / "layout.json");
+  t->face_mask = cv::imread((dir / "face_mask.png").string(), cv::IMREAD_GRAYSCALE);
+  return t;
+}
+
 const Take* LoadTake() {
-  static const Take* take = [] () -> const Take* {
-    if (!fs::exists(kDir / "face_truth.json")) return nullptr;
-    auto* t = new Take;
-    t->truth = ReadJsonFile(kDir / "face_truth.json");
-    t->layout = LoadLayout(kDir / "layout.json");
-    t->face_mask = cv::imread((kDir / "face_mask.png").string(), cv::IMREAD_GRAYSCALE);
-    return t;
+  static const Take* take = OpenTake(kDir);
+  return take;
+}
+
+// 1280x720, default rig and face (markers 2.5 mm, about 4 px), 3 frames, noise sigma 1.5,
+// S 3; written to the build folder and read back like the committed take.
+const Take* HiResTake() {
+  static const Take* take = [] {
+    const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / "details_hires_face";
+    if (std::getenv("XP_REUSE") && fs::exists(dir / "face_truth.json")) return OpenTake(dir);
+    fs::remove_all(dir);
+    sim::RigOptions rig;  // 1280x720
+    sim::RenderOptions render;
+    render.supersample = 3;
+    render.seed = 5;
+    sim::FaceTakeOptions face;
+    face.frames = 3;
+    face.dense_every = 2;
+    const sim::FaceTake t = sim::RenderFaceTake(rig, render, face);
+    sim::WriteFaceTake(t, dir);
+    return OpenTake(dir);
   }();
   return take;
 }
@@ -73,7 +101,7 @@ struct Figures {
 Figures Measure(const Take& t, int i, const DetailOptions& o) {
   const int front = t.layout.ViewIndex("front");
   RatioExtractor ex(t.Frame(0), t.Markers(0), ViewMask(t.layout, front), {}, o, "fixture");
-  const FrameDetails d = ex.Process(t.Frame(i), t.Markers(i));
+  const FrameDetails d = ex.Process(t.Frame(i), t.Markers(i), kKeepAll);
   EXPECT_TRUE(d.ok) << d.message;
   cv::Mat eval;
   cv::bitwise_and(ex.mask(), t.face_mask, eval);
@@ -91,7 +119,7 @@ Figures Measure(const Take& t, int i, const DetailOptions& o) {
       if (!eval.at<uchar>(y, x)) continue;
       const cv::Vec3f c = corr.at<cv::Vec3f>(y, x);
       if (c[2] == 1.f) {
-        const cv::Vec2f m = d.warp_map.at<cv::Vec2f>(y, x);
+        const cv::Vec2f m = d.warp_map.at<cv::Vec2f>(y - d.roi.y, x - d.roi.x);
         ce.push_back(std::hypot(m[0] - c[0], m[1] - c[1]));
       }
       const cv::Vec3f r = truth.at<cv::Vec3f>(y, x);
@@ -168,8 +196,39 @@ TEST(DetailsFixture, NeutralFrameAgainstItselfIsExactlyOne) {
   const Take* t = LoadTake();
   if (!t) GTEST_SKIP() << "fixtures/data/face not present";
   RatioExtractor ex(t->Frame(0), t->Markers(0), ViewMask(t->layout, t->layout.ViewIndex("front")), {}, {}, "fixture");
-  const FrameDetails d = ex.Process(t->Frame(0), t->Markers(0));
+  const FrameDetails d = ex.Process(t->Frame(0), t->Markers(0), kKeepAll);
   ASSERT_TRUE(d.ok);
   cv::Mat ne = d.ratio != 1.0f;
   EXPECT_EQ(cv::countNonZero(ne.reshape(1)), 0);
+}
+
+TEST(DetailsFixture, HiResTakeMeetsTheGoals) {
+  const Take* t = HiResTake();
+  ASSERT_NE(t, nullptr);
+  DetailOptions plain;
+  plain.refine.mode = RefineMode::kNone;
+  plain.refine.confidence = false;
+  const DetailOptions full;
+  const int i = 2;  // full expression and wrinkles
+  const Figures fp = Measure(*t, i, plain), fu = Measure(*t, i, full);
+  Print("1280x720 plain RBF", i, fp);
+  Print("1280x720 full", i, fu);
+  if (std::getenv("XP")) {
+    DetailOptions a = full; a.refine.confidence = false; Print("xp noconf", i, Measure(*t, i, a));
+    DetailOptions b = full; b.ratio.smooth_sigma_px = 0; Print("xp nosmooth", i, Measure(*t, i, b));
+    DetailOptions c = full; c.refine.flow_scale = 1; Print("xp scale1", i, Measure(*t, i, c));
+    DetailOptions d = plain; d.refine.confidence = true; Print("xp plain+conf", i, Measure(*t, i, d));
+    DetailOptions e = full; e.refine.smooth_sigma_px = 16; Print("xp flowsmooth16", i, Measure(*t, i, e));
+    DetailOptions f = full; f.refine.highpass_sigma_px = 3; Print("xp hp3", i, Measure(*t, i, f));
+  }
+  for (const Figures* f : {&fp, &fu}) {
+    EXPECT_LT(f->ratio_median, 0.02);
+    EXPECT_LT(f->normal_mask_deg, 10.0);
+    EXPECT_LT(f->normal_wrinkle_deg, 10.0);
+  }
+  EXPECT_GT(fu.wrinkle_corr, 0.9);
+  // The refinement must not make the correspondence worse than the paper's plain warp.
+  EXPECT_LE(fu.corr_median, fp.corr_median + 0.02);
+  EXPECT_LE(fu.corr_p90, fp.corr_p90 + 0.02);
+  EXPECT_LT(fu.dropped, 0.15);
 }

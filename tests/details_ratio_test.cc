@@ -178,13 +178,13 @@ Errors RatioErrors(const cv::Mat& ratio_l, const cv::Mat& truth, const cv::Mat& 
   return r;
 }
 
-Errors CorrErrors(const Scene& s, int i, const cv::Mat& map, const cv::Mat& mask) {
+Errors CorrErrors(const Scene& s, int i, const cv::Mat& map, cv::Rect roi, const cv::Mat& mask) {
   std::vector<double> e;
   for (int y = 0; y < mask.rows; y += 2)
     for (int x = 0; x < mask.cols; x += 2) {
       if (!mask.at<uchar>(y, x)) continue;
       const cv::Point2d t = s.TruthCorr(i, {double(x), double(y)});
-      const cv::Vec2f m = map.at<cv::Vec2f>(y, x);
+      const cv::Vec2f m = map.at<cv::Vec2f>(y - roi.y, x - roi.x);
       e.push_back(std::hypot(m[0] - t.x, m[1] - t.y));
     }
   return {Quantile(e, 0.5), Quantile(e, 0.9), *std::max_element(e.begin(), e.end())};
@@ -226,7 +226,7 @@ TEST(Ratio, RefinedWarpBeatsPlainRbfAgainstGroundTruth) {
   cv::Mat mask;
   {
     RatioExtractor ex(s.frames[0], s.markers[0], {}, {}, plain, "t");
-    const FrameDetails d = ex.Process(s.frames[i], s.markers[i]);
+    const FrameDetails d = ex.Process(s.frames[i], s.markers[i], kKeepAll);
     ASSERT_TRUE(d.ok) << d.message;
     // Evaluate where the truth is observable: the mask minus the marker dots (as the
     // simulated fixtures' face_mask does).
@@ -238,18 +238,18 @@ TEST(Ratio, RefinedWarpBeatsPlainRbfAgainstGroundTruth) {
       d.ratio_luma.convertTo(o, CV_8U, 500, -500 + 128);
       cv::imwrite(std::string(dump) + "/plain.png", o);
     }
-    c_plain = CorrErrors(s, i, d.warp_map, mask);
+    c_plain = CorrErrors(s, i, d.warp_map, d.roi, mask);
   }
   {
     RatioExtractor ex(s.frames[0], s.markers[0], {}, {}, flow_only, "t");
-    const FrameDetails d = ex.Process(s.frames[i], s.markers[i]);
+    const FrameDetails d = ex.Process(s.frames[i], s.markers[i], kKeepAll);
     ASSERT_TRUE(d.ok) << d.message;
     e_flow = RatioErrors(d.ratio_luma, truth, mask);
-    c_flow = CorrErrors(s, i, d.warp_map, mask);
+    c_flow = CorrErrors(s, i, d.warp_map, d.roi, mask);
   }
   {
     RatioExtractor ex(s.frames[0], s.markers[0], {}, {}, full, "t");
-    const FrameDetails d = ex.Process(s.frames[i], s.markers[i]);
+    const FrameDetails d = ex.Process(s.frames[i], s.markers[i], kKeepAll);
     ASSERT_TRUE(d.ok) << d.message;
     e_full = RatioErrors(d.ratio_luma, truth, mask);
     if (const char* dump = std::getenv("MIRRORCAP_DETAILS_DUMP")) {  // for looking at the images
@@ -286,7 +286,7 @@ TEST(Ratio, NeutralAgainstItselfIsExactlyOne) {
     DetailOptions o;
     o.refine.mode = mode;
     RatioExtractor ex(s.frames[0], s.markers[0], {}, {}, o, "t");
-    const FrameDetails d = ex.Process(s.frames[0], s.markers[0]);
+    const FrameDetails d = ex.Process(s.frames[0], s.markers[0], kKeepAll);
     ASSERT_TRUE(d.ok);
     cv::Mat diff = d.ratio != 1.0f;
     EXPECT_EQ(cv::countNonZero(diff.reshape(1)), 0) << "mode " << static_cast<int>(mode);
@@ -299,7 +299,7 @@ TEST(Ratio, MarkersLeaveNoTraceAndDarkPixelsStayFinite) {
   RatioExtractor ex(s.frames[0], s.markers[0], {}, {}, {}, "t");
   EXPECT_GT(ex.marker_radius_px(), 3.0);  // drawn radius 3.5 px + margin
   EXPECT_LT(ex.marker_radius_px(), 8.0);
-  const FrameDetails d = ex.Process(s.frames[2], s.markers[2]);
+  const FrameDetails d = ex.Process(s.frames[2], s.markers[2], kKeepAll);
   const cv::Mat truth = s.TruthRatio(2);
   double worst = 0;
   for (const auto& p : s.neutral_pts) {
@@ -316,7 +316,7 @@ TEST(Ratio, MarkersLeaveNoTraceAndDarkPixelsStayFinite) {
   cv::Mat neutral = s.frames[0].clone(), frame = s.frames[2].clone();
   cv::rectangle(neutral, {200, 180, 40, 30}, cv::Scalar::all(0), -1);
   RatioExtractor dark(neutral, s.markers[0], {}, {}, {}, "t");
-  const FrameDetails dd = dark.Process(frame, s.markers[2]);
+  const FrameDetails dd = dark.Process(frame, s.markers[2], kKeepAll);
   EXPECT_TRUE(cv::checkRange(dd.ratio, true, nullptr, 0.0, 8.0 + 1e-3));
   EXPECT_EQ(dark.mask().at<uchar>(195, 220), 0);
   EXPECT_EQ(dd.ratio.at<cv::Vec3f>(195, 220), cv::Vec3f(1, 1, 1));
@@ -361,7 +361,7 @@ TEST(Ratio, CosineBlendAndOptionChecks) {
   // A frame whose markers coincide: not ok, with the reason, no exception.
   RatioExtractor ex(s.frames[0], s.markers[0], {}, {}, {}, "t");
   MarkerSet bad = {{"M00", s.markers[1].at("M00")}, {"M01", s.markers[1].at("M01")}};
-  const FrameDetails d = ex.Process(s.frames[1], bad);
+  const FrameDetails d = ex.Process(s.frames[1], bad, kKeepAll);
   EXPECT_FALSE(d.ok);
   EXPECT_NE(d.message.find("at least 3"), std::string::npos) << d.message;
 }

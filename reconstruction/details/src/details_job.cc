@@ -85,7 +85,7 @@ class KeyframeSequencer {
         for (int f = prev.frame + 1; f < cur.frame; ++f) {
           const double t = static_cast<double>(f - prev.frame) / (cur.frame - prev.frame);
           RatioFrame mid{f, CosineBlend(prev.ratio, cur.ratio, t), CosineBlend(prev.luma, cur.luma, t),
-                         CosineBlend(prev.confidence, cur.confidence, t)};
+                         o_.confidence_maps ? CosineBlend(prev.confidence, cur.confidence, t) : cv::Mat()};
           if (!emit(mid)) return false;
         }
         if (!emit(cur)) return false;
@@ -102,7 +102,8 @@ class KeyframeSequencer {
  private:
   RatioFrame Compute(int f, double* dropped, double* rms, int* good) {
     const Frame frame = input_.source->Read(f);
-    FrameDetails d = extractor_->Process(frame.image, input_.markers[f]);
+    FrameDetails d = extractor_->Process(frame.image, input_.markers[f],
+                                         o_.confidence_maps ? kKeepConfidence : kKeepNothing);
     RatioFrame r;
     r.frame = f;
     if (d.ok) {
@@ -192,8 +193,8 @@ RatioJobSummary RunRatioJob(const DetailsInput& input, const RatioJobOptions& op
       WriteImage(out_dir / "ratio" / Indexed("confidence_%05d.png", r.frame), c);
     }
     if (options.normals) {
-      const cv::Mat n = NormalsFromRatio(r.luma, mask, options.normal);
-      WriteImage(out_dir / "normal" / Indexed("normal_%05d.png", r.frame), EncodeNormalMap(n));
+      WriteImage(out_dir / "normal" / Indexed("normal_%05d.png", r.frame),
+                 NormalMapImage(r.luma, mask, options.normal));
     }
     ++s.frames_written;
     return !progress || progress(s.frames_written, total);

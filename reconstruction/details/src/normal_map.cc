@@ -19,30 +19,68 @@ bool NormalMapOptions::Check(std::string* why) const {
   return true;
 }
 
+namespace {
+
+// Height-field slopes of S_r = strength ln R over the mask's bounding box.
+struct Slopes {
+  cv::Rect box;
+  cv::Mat du, drow;  // CV_32F over box
+};
+
+Slopes ComputeSlopes(const cv::Mat& ratio_luma, const cv::Mat& mask, const NormalMapOptions& o) {
+  Slopes s;
+  const cv::Rect all(0, 0, ratio_luma.cols, ratio_luma.rows);
+  s.box = mask.empty() ? all : cv::boundingRect(mask);
+  if (s.box.empty()) return s;
+  // A border of 4 px around the box so the filters see real neighbours at its edge.
+  const cv::Rect ext = cv::Rect(s.box.x - 4, s.box.y - 4, s.box.width + 8, s.box.height + 8) & all;
+  cv::Mat l;
+  cv::max(ratio_luma(ext), 1e-3, l);
+  cv::log(l, l);
+  // Gaussian presmoothing and the 3x3 Sobel derivative in one separable filter per direction:
+  // along the derivative [-1 0 1] * G, across it [1 2 1] * G, scaled by strength / 8.
+  cv::Mat g = (cv::Mat_<double>(1, 1) << 1.0);
+  if (o.presmooth_sigma_px > 0) {
+    const int r = std::max(1, static_cast<int>(std::ceil(3 * o.presmooth_sigma_px)));
+    g = cv::getGaussianKernel(2 * r + 1, o.presmooth_sigma_px, CV_64F).t();
+  }
+  // The combined correlation kernels: filter2D correlates, so the derivative's comes out
+  // mirrored (negated, G being symmetric); both are padded so the full support survives.
+  auto full = [&](const cv::Mat& base, const cv::Mat& k3) {
+    cv::Mat padded;
+    cv::copyMakeBorder(base, padded, 0, 0, 1, 1, cv::BORDER_CONSTANT, 0);
+    cv::Mat out;
+    cv::filter2D(padded, out, CV_64F, k3, {-1, -1}, 0, cv::BORDER_CONSTANT);
+    return out;
+  };
+  cv::Mat kd = full(g, (cv::Mat_<double>(1, 3) << -1, 0, 1));
+  const cv::Mat ks = full(g, (cv::Mat_<double>(1, 3) << 1, 2, 1));
+  kd *= -o.strength / 8.0;
+  cv::Mat du, drow;
+  cv::sepFilter2D(l, du, CV_32F, kd, ks, {-1, -1}, 0, cv::BORDER_REFLECT_101);
+  cv::sepFilter2D(l, drow, CV_32F, ks, kd, {-1, -1}, 0, cv::BORDER_REFLECT_101);
+  const cv::Rect in(s.box.x - ext.x, s.box.y - ext.y, s.box.width, s.box.height);
+  s.du = du(in);
+  s.drow = drow(in);
+  return s;
+}
+
+}  // namespace
+
 cv::Mat NormalsFromRatio(const cv::Mat& ratio_luma, const cv::Mat& mask,
                          const NormalMapOptions& options) {
-  cv::Mat s;
-  cv::max(ratio_luma, 1e-3, s);
-  cv::log(s, s);
-  if (options.presmooth_sigma_px > 0) {
-    cv::GaussianBlur(s, s, {0, 0}, options.presmooth_sigma_px);
-  }
-  cv::Mat du, drow;
-  cv::Sobel(s, du, CV_32F, 1, 0, 3, options.strength / 8.0);
-  cv::Sobel(s, drow, CV_32F, 0, 1, 3, options.strength / 8.0);
+  cv::Mat n(ratio_luma.size(), CV_32FC3, cv::Scalar(0, 0, 1));
+  const Slopes s = ComputeSlopes(ratio_luma, mask, options);
+  if (s.box.empty()) return n;
   // dS/dv with v up = -dS/drow. Height-field normal: (-dS/du, -dS/dv, 1) = (-du, +drow, 1).
   const float ysign = options.directx ? -1.0f : 1.0f;
-  cv::Mat n(s.size(), CV_32FC3);
-  for (int y = 0; y < s.rows; ++y) {
-    const float* a = du.ptr<float>(y);
-    const float* b = drow.ptr<float>(y);
-    const uchar* mk = mask.empty() ? nullptr : mask.ptr<uchar>(y);
-    cv::Vec3f* o = n.ptr<cv::Vec3f>(y);
-    for (int x = 0; x < s.cols; ++x) {
-      if (mk && !mk[x]) {
-        o[x] = {0, 0, 1};
-        continue;
-      }
+  for (int y = 0; y < s.box.height; ++y) {
+    const float* a = s.du.ptr<float>(y);
+    const float* b = s.drow.ptr<float>(y);
+    const uchar* mk = mask.empty() ? nullptr : mask.ptr<uchar>(s.box.y + y) + s.box.x;
+    cv::Vec3f* o = n.ptr<cv::Vec3f>(s.box.y + y) + s.box.x;
+    for (int x = 0; x < s.box.width; ++x) {
+      if (mk && !mk[x]) continue;
       const float nx = -a[x], ny = b[x] * ysign;
       const float inv = 1.0f / std::sqrt(nx * nx + ny * ny + 1.0f);
       o[x] = {nx * inv, ny * inv, inv};
@@ -52,10 +90,41 @@ cv::Mat NormalsFromRatio(const cv::Mat& ratio_luma, const cv::Mat& mask,
 }
 
 cv::Mat EncodeNormalMap(const cv::Mat& normals) {
-  cv::Mat bgr;
-  cv::cvtColor(normals, bgr, cv::COLOR_RGB2BGR);  // (nx, ny, nz) -> stored as B=nz, G=ny, R=nx
-  cv::Mat out;
-  bgr.convertTo(out, CV_8U, 127.5, 127.5);
+  CV_Assert(normals.type() == CV_32FC3);
+  cv::Mat out(normals.size(), CV_8UC3);
+  for (int y = 0; y < normals.rows; ++y) {
+    const float* n = normals.ptr<float>(y);
+    uchar* o = out.ptr<uchar>(y);
+    for (int x = 0; x < normals.cols; ++x) {  // stored B = nz, G = ny, R = nx
+      o[3 * x] = cv::saturate_cast<uchar>(n[3 * x + 2] * 127.5f + 127.5f);
+      o[3 * x + 1] = cv::saturate_cast<uchar>(n[3 * x + 1] * 127.5f + 127.5f);
+      o[3 * x + 2] = cv::saturate_cast<uchar>(n[3 * x] * 127.5f + 127.5f);
+    }
+  }
+  return out;
+}
+
+cv::Mat NormalMapImage(const cv::Mat& ratio_luma, const cv::Mat& mask,
+                       const NormalMapOptions& options) {
+  // (0, 0, 1) encodes as R = G = 128 (127.5 rounded), B = 255.
+  cv::Mat out(ratio_luma.size(), CV_8UC3, cv::Scalar(255, 128, 128));
+  const Slopes s = ComputeSlopes(ratio_luma, mask, options);
+  if (s.box.empty()) return out;
+  const float ysign = options.directx ? -1.0f : 1.0f;
+  for (int y = 0; y < s.box.height; ++y) {
+    const float* a = s.du.ptr<float>(y);
+    const float* b = s.drow.ptr<float>(y);
+    const uchar* mk = mask.empty() ? nullptr : mask.ptr<uchar>(s.box.y + y) + s.box.x;
+    uchar* o = out.ptr<uchar>(s.box.y + y) + 3 * s.box.x;
+    for (int x = 0; x < s.box.width; ++x) {
+      if (mk && !mk[x]) continue;
+      const float nx = -a[x], ny = b[x] * ysign;
+      const float inv = 1.0f / std::sqrt(nx * nx + ny * ny + 1.0f);
+      o[3 * x] = cv::saturate_cast<uchar>(inv * 127.5f + 127.5f);
+      o[3 * x + 1] = cv::saturate_cast<uchar>(ny * inv * 127.5f + 127.5f);
+      o[3 * x + 2] = cv::saturate_cast<uchar>(nx * inv * 127.5f + 127.5f);
+    }
+  }
   return out;
 }
 

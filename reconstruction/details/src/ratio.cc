@@ -18,12 +18,16 @@ bool Fail(std::string* why, const std::string& m) {
   return false;
 }
 
-cv::Mat ToFloatLevels(const cv::Mat& image) {
+void ToFloatLevels(const cv::Mat& image, cv::Mat& out) {
   // 8-bit levels whatever the stored depth, so thresholds mean the same on 16-bit takes.
-  cv::Mat out;
   const double scale = image.depth() == CV_16U ? 1.0 / 257.0 : image.depth() == CV_8U ? 1.0 : 255.0;
   image.convertTo(out, CV_32F, scale);
   if (out.channels() == 1) cv::cvtColor(out, out, cv::COLOR_GRAY2BGR);
+}
+
+cv::Mat ToFloatLevels(const cv::Mat& image) {
+  cv::Mat out;
+  ToFloatLevels(image, out);
   return out;
 }
 
@@ -53,6 +57,7 @@ bool RefineOptions::Check(std::string* why) const {
   if (!(base_uncertainty_px >= 0)) return Fail(why, "refine.base_uncertainty_px must be >= 0");
   if (!(max_false_ratio > 0)) return Fail(why, "refine.max_false_ratio must be > 0");
   if (!(fill_sigma_px > 0)) return Fail(why, "refine.fill_sigma_px must be > 0");
+  if (flow_scale != 1 && flow_scale != 2) return Fail(why, "refine.flow_scale must be 1 or 2");
   return true;
 }
 
@@ -120,45 +125,110 @@ double EstimateMarkerRadius(const cv::Mat& image_bgr, const std::vector<cv::Poin
   return std::max(1.0, radii[radii.size() / 2]);
 }
 
-void FillDiscs(cv::Mat& image, const std::vector<cv::Point2d>& centres, double radius_px) {
-  if (centres.empty() || radius_px <= 0 || image.empty()) return;
-  cv::Mat holes = cv::Mat::zeros(image.size(), CV_8U);
+namespace {
+
+// Fill of holes from their surroundings, precomputed once per hole layout: every hole pixel
+// looks along 8 directions for the first pixel outside the holes and takes an inverse-distance
+// weighted mean of those (a Shepard interpolation of the hole's rim). Applied per frame it
+// costs 8 taps per hole pixel. (Hand-written: OpenCV's inpaint solves a PDE per call and is
+// two orders of magnitude slower for 300 small discs.)
+struct FillStencil {
+  int cols = 0;
+  std::vector<int> hole;        // pixel index y * cols + x of each hole pixel
+  std::vector<int> begin;       // taps of hole k: [begin[k], begin[k + 1])
+  std::vector<int> tap;         // pixel index of each tap
+  std::vector<float> weight;    // normalised per hole pixel (sum 1)
+};
+
+FillStencil BuildFillStencil(const cv::Mat& holes) {
+  FillStencil st;
+  st.cols = holes.cols;
+  st.begin.push_back(0);
+  static const int kDir[8][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}, {1, 1}, {-1, 1}, {1, -1}, {-1, -1}};
+  const int max_steps = 64;
+  for (int y = 0; y < holes.rows; ++y) {
+    const uchar* h = holes.ptr<uchar>(y);
+    for (int x = 0; x < holes.cols; ++x) {
+      if (!h[x]) continue;
+      const size_t first = st.tap.size();
+      float sum = 0;
+      for (const auto& d : kDir) {
+        int xx = x, yy = y;
+        for (int k = 1; k <= max_steps; ++k) {
+          xx += d[0];
+          yy += d[1];
+          if (xx < 0 || yy < 0 || xx >= holes.cols || yy >= holes.rows) break;
+          if (!holes.at<uchar>(yy, xx)) {
+            const float w = 1.0f / (k * ((d[0] && d[1]) ? 1.41421356f : 1.0f));
+            st.tap.push_back(yy * holes.cols + xx);
+            st.weight.push_back(w);
+            sum += w;
+            break;
+          }
+        }
+      }
+      if (st.tap.size() == first) continue;  // nothing outside within reach: left as it is
+      for (size_t t = first; t < st.tap.size(); ++t) st.weight[t] /= sum;
+      st.hole.push_back(y * holes.cols + x);
+      st.begin.push_back(static_cast<int>(st.tap.size()));
+    }
+  }
+  return st;
+}
+
+// Applies the fill to a continuous CV_32FC(C) image of the stencil's layout. Written as
+// v0 + sum w_j (v_j - v0), so a constant image stays exactly constant.
+template <int C>
+void ApplyFillT(const FillStencil& st, float* img) {
+  for (size_t k = 0; k < st.hole.size(); ++k) {
+    const int b = st.begin[k], e = st.begin[k + 1];
+    const float* v0 = img + static_cast<size_t>(st.tap[b]) * C;
+    float acc[C];
+    for (int c = 0; c < C; ++c) acc[c] = 0;
+    for (int t = b + 1; t < e; ++t) {
+      const float* v = img + static_cast<size_t>(st.tap[t]) * C;
+      const float w = st.weight[t];
+      for (int c = 0; c < C; ++c) acc[c] += w * (v[c] - v0[c]);
+    }
+    float* o = img + static_cast<size_t>(st.hole[k]) * C;
+    for (int c = 0; c < C; ++c) o[c] = v0[c] + acc[c];
+  }
+}
+
+void ApplyFill(const FillStencil& st, cv::Mat& img) {
+  CV_Assert(img.depth() == CV_32F && img.isContinuous() && img.cols == st.cols);
+  float* p = img.ptr<float>();
+  switch (img.channels()) {
+    case 1: ApplyFillT<1>(st, p); break;
+    case 2: ApplyFillT<2>(st, p); break;
+    case 3: ApplyFillT<3>(st, p); break;
+    case 4: ApplyFillT<4>(st, p); break;
+    default: CV_Error(cv::Error::StsBadArg, "ApplyFill: 1-4 channels");
+  }
+}
+
+cv::Mat DiscMask(cv::Size size, const std::vector<cv::Point2d>& centres, double radius_px, cv::Point offset = {}) {
+  cv::Mat holes = cv::Mat::zeros(size, CV_8U);
   const int r = static_cast<int>(std::ceil(radius_px));
   for (const auto& c : centres)
-    cv::circle(holes, cv::Point(cvRound(c.x), cvRound(c.y)), r, 255, -1);
-  // Normalised convolution: the Gaussian-weighted mean of the known pixels around the hole.
-  // sigma ~ radius makes the ring just outside dominate; the window covers 3 sigma beyond it.
-  const double sigma = std::max(1.5, 0.8 * radius_px);
-  const int half = r + static_cast<int>(std::ceil(3 * sigma));
-  const cv::Rect bounds(0, 0, image.cols, image.rows);
-  for (const auto& c : centres) {
-    const cv::Rect roi = cv::Rect(cvRound(c.x) - half, cvRound(c.y) - half, 2 * half + 1, 2 * half + 1) & bounds;
-    if (roi.empty()) continue;
-    cv::Mat patch, known;
-    image(roi).convertTo(patch, CV_32F);
-    cv::Mat hole = holes(roi);
-    cv::bitwise_not(hole, known);
-    known.convertTo(known, CV_32F, 1.0 / 255);
-    if (cv::countNonZero(known) == 0) continue;
-    cv::Mat weighted;
-    std::vector<cv::Mat> ch;
-    cv::split(patch, ch);
-    cv::Mat den;
-    cv::GaussianBlur(known, den, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
-    for (auto& k : ch) {
-      cv::Mat num;
-      cv::GaussianBlur(k.mul(known), num, {0, 0}, sigma, sigma, cv::BORDER_CONSTANT);
-      k = num / cv::max(den, 1e-6f);
-    }
-    cv::merge(ch, weighted);
-    // Write only this disc's pixels (others are filled by their own windows).
-    cv::Mat own = cv::Mat::zeros(roi.size(), CV_8U);
-    cv::circle(own, cv::Point(cvRound(c.x) - roi.x, cvRound(c.y) - roi.y), r, 255, -1);
-    cv::bitwise_and(own, hole, own);
-    cv::Mat back;
-    weighted.convertTo(back, image.type());
-    back.copyTo(image(roi), own);
-  }
+    cv::circle(holes, cv::Point(cvRound(c.x) - offset.x, cvRound(c.y) - offset.y), r, 255, -1);
+  return holes;
+}
+
+}  // namespace
+
+void FillDiscs(cv::Mat& image, const std::vector<cv::Point2d>& centres, double radius_px) {
+  if (centres.empty() || radius_px <= 0 || image.empty()) return;
+  CV_Assert(image.channels() >= 1 && image.channels() <= 4);
+  const cv::Mat holes = DiscMask(image.size(), centres, radius_px);
+  const FillStencil st = BuildFillStencil(holes);
+  cv::Mat f;
+  image.convertTo(f, CV_32F);
+  if (!f.isContinuous()) f = f.clone();
+  ApplyFill(st, f);
+  cv::Mat back;
+  f.convertTo(back, image.type());
+  back.copyTo(image, holes);
 }
 
 cv::Mat Luminance(const cv::Mat& bgr32f) {
@@ -176,27 +246,38 @@ cv::Mat CosineBlend(const cv::Mat& a, const cv::Mat& b, double t) {
 
 // ------------------------------------------------------------------------------------------
 
+// Everything that depends only on the neutral frame is computed once here, restricted to the
+// mask's bounding box `roi`: per frame, only the roi is warped, divided, filled and smoothed.
 struct RatioExtractor::Impl {
   DetailOptions options;
   std::string context;
   cv::Size size;
+  cv::Rect roi;          // bounding box of the mask (full-image px)
   MarkerSet neutral_markers;
-  cv::Mat view_mask;    // CV_8U, 255 inside the front view (full image if none given)
-  cv::Mat neutral;      // CV_32FC3 levels, markers filled
-  cv::Mat neutral_luma; // CV_32F
-  cv::Mat mask;         // CV_8U face & not dark
-  cv::Mat grad_risk;    // CV_32F max over channels of |grad ln F_0|, 1/px
-  cv::Mat highpass0;    // CV_8U log-intensity high-pass of the neutral frame (flow input)
-  cv::Mat texture_w;    // CV_32F flow weights: local texture strength inside the mask
-  cv::Mat marker_holes; // CV_8U neutral marker discs
+  cv::Mat view_mask;     // CV_8U, 255 inside the front view (full image if none given)
+  cv::Mat neutral;       // CV_32FC3 levels, markers filled (inside roi)
+  cv::Mat neutral_luma;  // CV_32F
+  cv::Mat mask;          // CV_8U face & not dark, full image
+  cv::Mat mask_roi;      // mask(roi), continuous
+  cv::Mat den_roi;       // CV_32FC4 (B, G, R, L) of the neutral + guard, over roi
+  cv::Mat conf_base;     // CV_32F neutral-only confidence over roi (gradient risk x mask)
+  FillStencil holes;     // neutral marker discs, roi layout
+  cv::Mat holes_roi;     // CV_8U the discs over roi
+  cv::Mat highpass0;     // CV_8U log-intensity high-pass of the neutral (flow input, flow scale)
+  cv::Mat texture_w;     // CV_32F flow weights at flow scale: texture strength inside the mask
+  double texture_prior = 0;
+  int flow_scale = 1;
   double radius_px = 4;
-  // Cache of the factorised system for the last set of labels.
-  std::vector<std::string> basis_labels;
+  std::vector<std::string> basis_labels;  // cache of the factorised system
   RbfBasis basis;
   cv::Ptr<cv::DISOpticalFlow> flow;
+  // Work buffers reused between frames (fresh large allocations cost page faults per frame).
+  cv::Mat frame_f, map, warped, dev, dev_s, conf;
 };
 
 namespace {
+
+inline float LumaOf(float b, float g, float r) { return 0.114f * b + 0.587f * g + 0.299f * r; }
 
 cv::Mat HighPass8U(const cv::Mat& luma, double sigma) {
   cv::Mat l, low, hp, out;
@@ -209,6 +290,9 @@ cv::Mat HighPass8U(const cv::Mat& luma, double sigma) {
   return out;
 }
 
+// max over channels of |grad ln F| (1/px) on a lightly smoothed copy (sensor noise alone must
+// not look like an edge), then its local maximum over 3 x 3: a registration error of a few
+// tenths of a px reaches the neighbourhood's steepest slope.
 cv::Mat GradLogMax(const cv::Mat& bgr) {
   std::vector<cv::Mat> ch;
   cv::split(bgr, ch);
@@ -217,14 +301,13 @@ cv::Mat GradLogMax(const cv::Mat& bgr) {
     cv::Mat l, gx, gy, mag;
     cv::max(c, 1.0, l);
     cv::log(l, l);
+    cv::GaussianBlur(l, l, {0, 0}, 0.8);
     cv::Sobel(l, gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(l, gy, CV_32F, 0, 1, 3, 1.0 / 8);
     cv::magnitude(gx, gy, mag);
     cv::max(risk, mag, risk);
   }
-  // A registration error of delta px reaches the neighbourhood's steepest slope: take the
-  // local maximum over a 5 px window.
-  cv::dilate(risk, risk, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+  cv::dilate(risk, risk, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
   return risk;
 }
 
@@ -232,6 +315,39 @@ std::vector<cv::Point2d> Values(const MarkerSet& m) {
   std::vector<cv::Point2d> v;
   for (const auto& [k, p] : m) v.push_back(p);
   return v;
+}
+
+cv::Mat Shrink(const cv::Mat& img, int scale) {
+  if (scale == 1) return img;
+  cv::Mat out;
+  cv::resize(img, out, cv::Size((img.cols + scale - 1) / scale, (img.rows + scale - 1) / scale), 0, 0,
+             cv::INTER_AREA);
+  return out;
+}
+
+// Normalised convolution at `scale`: sum(G * w v) / sum(G * w) for each channel of v
+// (CV_32FC4), returned at full roi size; 0 where no weight is near.
+cv::Mat WeightedSmooth(const cv::Mat& v, const cv::Mat& w, double sigma_px, int scale) {
+  cv::Mat vs = Shrink(v, scale), ws = Shrink(w, scale);
+  std::vector<cv::Mat> ch;
+  cv::split(vs, ch);
+  for (auto& c : ch) c = c.mul(ws);
+  cv::Mat num, den;
+  cv::merge(ch, num);
+  const double sg = sigma_px / scale;
+  cv::GaussianBlur(num, num, {0, 0}, sg);
+  cv::GaussianBlur(ws, den, {0, 0}, sg);
+  cv::Mat den4, inv;
+  cv::max(den, 1e-4f, inv);
+  cv::divide(1.0, inv, inv);
+  inv.setTo(0, den < 1e-4f);
+  cv::Mat in4[] = {inv, inv, inv, inv};
+  cv::merge(in4, 4, den4);
+  num = num.mul(den4);
+  if (scale == 1) return num;
+  cv::Mat up;
+  cv::resize(num, up, v.size(), 0, 0, cv::INTER_LINEAR);
+  return up;
 }
 
 }  // namespace
@@ -265,8 +381,6 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
                     ? options.ratio.marker_radius_px
                     : EstimateMarkerRadius(neutral_bgr, pts) + options.ratio.marker_margin_px;
   m.neutral = ToFloatLevels(neutral_bgr);
-  FillDiscs(m.neutral, pts, m.radius_px);
-  m.neutral_luma = Luminance(m.neutral);
   double margin = options.ratio.mask_margin_px;
   if (margin < 0) {  // automatic: half the median nearest-neighbour spacing of the markers
     std::vector<double> nn;
@@ -280,27 +394,61 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
     margin = 0.5 * nn[nn.size() / 2];
   }
   m.mask = FaceMask(m.size, pts, margin, face_polygon, m.view_mask);
+  // Marker discs are filled over the roi before anything looks at the neutral's pixels.
+  m.roi = cv::boundingRect(m.mask);
+  if (m.roi.empty()) m.roi = cv::Rect(0, 0, std::min(m.size.width, 1), std::min(m.size.height, 1));
+  m.holes_roi = DiscMask(m.roi.size(), pts, m.radius_px, m.roi.tl());
+  m.holes = BuildFillStencil(m.holes_roi);
+  {
+    cv::Mat n = m.neutral(m.roi).clone();
+    ApplyFill(m.holes, n);
+    n.copyTo(m.neutral(m.roi));
+  }
+  m.neutral_luma = Luminance(m.neutral);
   cv::Mat bright = m.neutral_luma >= options.ratio.dark_level;
   cv::bitwise_and(m.mask, bright, m.mask);
-  m.marker_holes = cv::Mat::zeros(m.size, CV_8U);
-  for (const auto& p : pts)
-    cv::circle(m.marker_holes, cv::Point(cvRound(p.x), cvRound(p.y)),
-               static_cast<int>(std::ceil(m.radius_px)), 255, -1);
-  if (options.refine.mode == RefineMode::kFlow || options.refine.confidence) {
-    m.grad_risk = GradLogMax(m.neutral);
+  m.mask_roi = m.mask(m.roi).clone();
+  {
+    // Guarded denominators (see Process).
+    // The luminance exactly as Process computes the frame's, so equal pixels divide to 1.
+    const cv::Mat n = m.neutral(m.roi);
+    m.den_roi.create(m.roi.size(), CV_32FC4);
+    for (int y = 0; y < n.rows; ++y) {
+      const float* p = n.ptr<float>(y);
+      float* d = m.den_roi.ptr<float>(y);
+      for (int x = 0; x < n.cols; ++x) {
+        d[4 * x] = p[3 * x] + 1.0f;
+        d[4 * x + 1] = p[3 * x + 1] + 1.0f;
+        d[4 * x + 2] = p[3 * x + 2] + 1.0f;
+        d[4 * x + 3] = LumaOf(p[3 * x], p[3 * x + 1], p[3 * x + 2]) + 1.0f;
+      }
+    }
   }
-  if (options.refine.mode == RefineMode::kFlow) {
-    m.highpass0 = HighPass8U(m.neutral_luma, options.refine.highpass_sigma_px);
+  const RefineOptions& ro = options.refine;
+  if (ro.confidence) {
+    const cv::Mat risk = GradLogMax(m.neutral(m.roi));
+    cv::Mat conf = 2.0 - risk * (ro.base_uncertainty_px / ro.max_false_ratio);
+    cv::min(conf, 1.0, conf);
+    cv::max(conf, 0.0, conf);
+    conf.setTo(0, m.mask_roi == 0);
+    m.conf_base = conf;
+  } else {
+    m.mask_roi.convertTo(m.conf_base, CV_32F, 1.0 / 255);
+  }
+  if (ro.mode == RefineMode::kFlow) {
+    m.flow_scale = ro.flow_scale;
+    m.highpass0 = Shrink(HighPass8U(m.neutral_luma(m.roi), ro.highpass_sigma_px), m.flow_scale);
     // Flow weights: texture strength (where a flow is measurable), only inside the mask.
     cv::Mat hp, gx, gy, e;
     m.highpass0.convertTo(hp, CV_32F, 0.5 / 255.0);
     cv::Sobel(hp, gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(hp, gy, CV_32F, 0, 1, 3, 1.0 / 8);
     e = gx.mul(gx) + gy.mul(gy);
-    cv::GaussianBlur(e, e, {0, 0}, 2.0);
+    cv::GaussianBlur(e, e, {0, 0}, 2.0 / m.flow_scale);
     cv::Mat inside;
-    m.mask.convertTo(inside, CV_32F, 1.0 / 255);
+    Shrink(m.mask_roi, m.flow_scale).convertTo(inside, CV_32F, 1.0 / 255);
     m.texture_w = e.mul(inside);
+    m.texture_prior = 0.02 * cv::mean(m.texture_w, inside > 0.5)[0] + 1e-9;
     m.flow = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
     m.flow->setUseSpatialPropagation(true);
     m.flow->setFinestScale(0);
@@ -311,8 +459,59 @@ RatioExtractor::~RatioExtractor() = default;
 const cv::Mat& RatioExtractor::mask() const { return impl_->mask; }
 double RatioExtractor::marker_radius_px() const { return impl_->radius_px; }
 const cv::Mat& RatioExtractor::neutral() const { return impl_->neutral; }
+cv::Rect RatioExtractor::roi() const { return impl_->roi; }
 
-FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& markers) {
+namespace {
+
+// The smoothed residual flow (neutral px, roi layout) between the high-passes, regularised so
+// it cannot bend to absorb a crease (see RefineOptions).
+cv::Mat SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
+  const RefineOptions& ro = m.options.refine;
+  const int sc = m.flow_scale;
+  cv::Mat hp1 = Shrink(HighPass8U(Luminance(warped_roi), ro.highpass_sigma_px), sc);
+  cv::Mat raw;
+  m.flow->calc(m.highpass0, hp1, raw);
+  // A texture-weighted Gaussian mean with a prior pulling toward zero where there is no
+  // texture, made robust by reweighting (IRLS, Gaussian weights on the distance to the current
+  // smooth field): a wrinkle has no counterpart in the neutral frame, so the raw flow around
+  // it disagrees with its neighbourhood and loses its say.
+  std::vector<cv::Mat> r;
+  cv::split(raw, r);
+  std::vector<cv::Mat> f = {cv::Mat::zeros(raw.size(), CV_32F), cv::Mat::zeros(raw.size(), CV_32F)};
+  cv::Mat w = m.texture_w.clone();
+  const double tau = 0.75 / sc;  // px: raw vectors this far off keep ~60 % weight
+  const double sg = ro.smooth_sigma_px / sc;
+  for (int it = 0; it < 3; ++it) {
+    if (it > 0) {
+      cv::Mat d0 = r[0] - f[0], d1 = r[1] - f[1], d2 = d0.mul(d0) + d1.mul(d1);
+      cv::Mat rw;
+      cv::exp(d2 * (-0.5 / (tau * tau)), rw);
+      w = m.texture_w.mul(rw);
+    }
+    cv::Mat den;
+    cv::GaussianBlur(w, den, {0, 0}, sg);
+    den += m.texture_prior;
+    for (int c = 0; c < 2; ++c) {
+      cv::Mat num;
+      cv::GaussianBlur(r[c].mul(w), num, {0, 0}, sg);
+      cv::divide(num, den, f[c]);
+    }
+  }
+  cv::Mat len;
+  cv::magnitude(f[0], f[1], len);
+  const double lim = ro.max_residual_px / sc;
+  cv::Mat scale = cv::min(1.0, lim / cv::max(len, 1e-6)) * static_cast<double>(sc);
+  f[0] = f[0].mul(scale);
+  f[1] = f[1].mul(scale);
+  cv::Mat flow;
+  cv::merge(f, flow);
+  if (sc > 1) cv::resize(flow, flow, warped_roi.size(), 0, 0, cv::INTER_LINEAR);
+  return flow;
+}
+
+}  // namespace
+
+FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& markers, unsigned keep) {
   Impl& m = *impl_;
   FrameDetails out;
   if (frame_bgr.size() != m.size) {
@@ -339,141 +538,146 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     m.basis = std::move(basis);
     m.basis_labels = labels;
   }
+  const cv::Rect roi = m.roi;
   const RbfWarp2D warp = RbfWarp2D::Fit(m.basis, to);
-  cv::Mat map = warp.EvalMap(m.size);
+  cv::Mat& map = m.map;
+  warp.EvalMap(roi, map);  // roi layout, full-image px
 
-  cv::Mat frame = ToFloatLevels(frame_bgr);
-  FillDiscs(frame, to, m.radius_px);
+  // The frame's dots land exactly on the neutral's (the RBF interpolates the markers), so the
+  // warped frame is filled with the neutral's disc stencil: no per-frame disc work.
+  cv::Mat& frame = m.frame_f;
+  ToFloatLevels(frame_bgr, frame);
   const RefineOptions& ro = m.options.refine;
-  cv::Mat warped;
+  cv::Mat& warped = m.warped;
   cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-
-  cv::Mat flow_s;  // smoothed residual flow, neutral px
+  ApplyFill(m.holes, warped);
   if (ro.mode == RefineMode::kFlow) {
-    cv::Mat hp1 = HighPass8U(Luminance(warped), ro.highpass_sigma_px);
-    cv::Mat raw;
-    m.flow->calc(m.highpass0, hp1, raw);
-    // Regularise: a texture-weighted Gaussian mean with a prior pulling toward zero where
-    // there is no texture, made robust by reweighting (IRLS, Gaussian weights on the distance
-    // to the current smooth field): a wrinkle has no counterpart in the neutral frame, so the
-    // raw flow around it disagrees with its neighbourhood and loses its say. The field stays
-    // smooth at smooth_sigma_px and cannot bend to absorb a crease.
-    std::vector<cv::Mat> r;
-    cv::split(raw, r);
-    const double prior = 0.02 * cv::mean(m.texture_w, m.mask)[0] + 1e-9;
-    std::vector<cv::Mat> f = {cv::Mat::zeros(m.size, CV_32F), cv::Mat::zeros(m.size, CV_32F)};
-    cv::Mat w = m.texture_w.clone();
-    const double tau = 0.75;  // px: raw vectors this far from the smooth field keep ~60 % weight
-    for (int it = 0; it < 3; ++it) {
-      if (it > 0) {
-        cv::Mat d0 = r[0] - f[0], d1 = r[1] - f[1], d2 = d0.mul(d0) + d1.mul(d1);
-        cv::Mat rw;
-        cv::exp(d2 * (-0.5 / (tau * tau)), rw);
-        w = m.texture_w.mul(rw);
-      }
-      cv::Mat den;
-      cv::GaussianBlur(w, den, {0, 0}, ro.smooth_sigma_px);
-      for (int c = 0; c < 2; ++c) {
-        cv::Mat num;
-        cv::GaussianBlur(r[c].mul(w), num, {0, 0}, ro.smooth_sigma_px);
-        f[c] = num / (den + prior);
-      }
-    }
-    cv::Mat len;
-    cv::magnitude(f[0], f[1], len);
-    cv::Mat scale = cv::min(1.0, ro.max_residual_px / cv::max(len, 1e-6));
-    f[0] = f[0].mul(scale);
-    f[1] = f[1].mul(scale);
-    cv::merge(f, flow_s);
+    const cv::Mat flow = SmoothResidualFlow(m, warped);
     // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
-    cv::Mat grid(m.size, CV_32FC2);
-    for (int y = 0; y < m.size.height; ++y) {
+    cv::Mat grid(roi.size(), CV_32FC2);
+    for (int y = 0; y < roi.height; ++y) {
       cv::Vec2f* g = grid.ptr<cv::Vec2f>(y);
-      const cv::Vec2f* fl = flow_s.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < m.size.width; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
+      const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
+      for (int x = 0; x < roi.width; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
     }
     cv::Mat composed;
     cv::remap(map, composed, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    map = composed;
+    composed.copyTo(map);
     cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    cv::magnitude(f[0], f[1], len);
-    out.refine_rms_px = std::sqrt(cv::mean(len.mul(len), m.mask)[0]);
+    ApplyFill(m.holes, warped);
+    cv::Mat len;
+    std::vector<cv::Mat> fc;
+    cv::split(flow, fc);
+    cv::magnitude(fc[0], fc[1], len);
+    out.refine_rms_px = std::sqrt(cv::mean(len.mul(len), m.mask_roi)[0]);
   }
 
-  // Division, guarded against dark pixels: (F_i + g) / (F_0 + g) with g = 1 level keeps dark
-  // channels finite and biases a mid-grey ratio by < 0.2 %; equal pixels give exactly 1.
-  const float g = 1.0f;
-  cv::Mat ratio, ratio_l;
-  cv::divide(warped + cv::Scalar::all(g), m.neutral + cv::Scalar::all(g), ratio);
-  cv::min(ratio, m.options.ratio.max_ratio, ratio);
-  cv::divide(Luminance(warped) + g, m.neutral_luma + g, ratio_l);
-  cv::min(ratio_l, m.options.ratio.max_ratio, ratio_l);
+  // Division, guarded against dark pixels: (F_i + g) / (F_0 + g) - 1 with g = 1 level keeps
+  // dark channels finite and biases a mid-grey ratio by < 0.2 %. The deviation from 1 is what
+  // is filled and smoothed, so equal pixels give exactly 1 whatever the filters' rounding.
+  const float g = 1.0f, hi = static_cast<float>(m.options.ratio.max_ratio) - 1.0f;
+  cv::Mat& dev = m.dev;
+  dev.create(roi.size(), CV_32FC4);
+  for (int y = 0; y < roi.height; ++y) {
+    const float* w = warped.ptr<float>(y);
+    const float* d = m.den_roi.ptr<float>(y);
+    float* o = dev.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const float b = w[3 * x], gr = w[3 * x + 1], r = w[3 * x + 2];
+      const float l = LumaOf(b, gr, r);
+      o[4 * x] = std::min((b + g) / d[4 * x] - 1.0f, hi);
+      o[4 * x + 1] = std::min((gr + g) / d[4 * x + 1] - 1.0f, hi);
+      o[4 * x + 2] = std::min((r + g) / d[4 * x + 2] - 1.0f, hi);
+      o[4 * x + 3] = std::min((l + g) / d[4 * x + 3] - 1.0f, hi);
+    }
+  }
 
-  // Confidence: expected false ratio = |grad ln F_0| * alignment uncertainty.
-  cv::Mat conf(m.size, CV_32F, cv::Scalar(1));
+  // Confidence: the neutral-only gradient risk (precomputed), times pixels that land inside
+  // the front view and where the warp neither folds nor compresses/stretches by > 4x.
+  cv::Mat conf;
+  bool any_dropped = false;
   if (ro.confidence) {
-    cv::Mat err = m.grad_risk * ro.base_uncertainty_px;
-    // 1 below max_false_ratio, 0 above twice that, linear between.
-    conf = 2.0 - err / ro.max_false_ratio;
-    cv::min(conf, 1.0, conf);
-    cv::max(conf, 0.0, conf);
-    // Pixels that land outside the front view (or the image) in this frame.
-    cv::Mat inview;
-    cv::remap(m.view_mask, inview, map, cv::noArray(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
-    conf.setTo(0, inview == 0);
-    // Folds and strong compressions of the warp (occlusion, e.g. closing lids).
-    std::vector<cv::Mat> mc;
-    cv::split(map, mc);
-    cv::Mat xx, xy, yx, yy;
-    cv::Sobel(mc[0], xx, CV_32F, 1, 0, 3, 1.0 / 8);
-    cv::Sobel(mc[0], xy, CV_32F, 0, 1, 3, 1.0 / 8);
-    cv::Sobel(mc[1], yx, CV_32F, 1, 0, 3, 1.0 / 8);
-    cv::Sobel(mc[1], yy, CV_32F, 0, 1, 3, 1.0 / 8);
-    cv::Mat det = xx.mul(yy) - xy.mul(yx);
-    conf.setTo(0, det < 0.25);
-    conf.setTo(0, det > 4.0);
-  }
-  cv::Mat inside;
-  m.mask.convertTo(inside, CV_32F, 1.0 / 255);
-  conf = conf.mul(inside);
-  // Neutral marker discs carry no measurement: refill them like untrusted pixels.
-  cv::Mat fill_w = conf.clone();
-  fill_w.setTo(0, m.marker_holes);
-  {
-    cv::Mat den;
-    cv::GaussianBlur(fill_w, den, {0, 0}, ro.fill_sigma_px);
-    auto refill = [&](cv::Mat& r) {
-      std::vector<cv::Mat> ch;
-      cv::split(r, ch);
-      for (auto& c : ch) {
-        cv::Mat num;
-        cv::GaussianBlur(c.mul(fill_w), num, {0, 0}, ro.fill_sigma_px);
-        cv::Mat filled = num / cv::max(den, 1e-4f);
-        filled.setTo(1.0f, den < 1e-4f);
-        // filled + w (r - filled): exact where r == filled (a frame against itself stays 1).
-        c = filled + fill_w.mul(c - filled);
+    m.conf_base.copyTo(m.conf);
+    conf = m.conf;
+    const int W = roi.width, H = roi.height;
+    for (int y = 0; y < H; ++y) {
+      const cv::Vec2f* mp = map.ptr<cv::Vec2f>(y);
+      const cv::Vec2f* mu = map.ptr<cv::Vec2f>(std::max(y - 1, 0));
+      const cv::Vec2f* md = map.ptr<cv::Vec2f>(std::min(y + 1, H - 1));
+      const float sy = (y > 0 && y < H - 1) ? 0.5f : 1.0f;
+      float* c = conf.ptr<float>(y);
+      for (int x = 0; x < W; ++x) {
+        if (c[x] <= 0) continue;
+        const int xl = std::max(x - 1, 0), xr = std::min(x + 1, W - 1);
+        const float sx = (xr - xl == 2) ? 0.5f : 1.0f;
+        const float jxx = (mp[xr][0] - mp[xl][0]) * sx, jyx = (mp[xr][1] - mp[xl][1]) * sx;
+        const float jxy = (md[x][0] - mu[x][0]) * sy, jyy = (md[x][1] - mu[x][1]) * sy;
+        const float det = jxx * jyy - jxy * jyx;
+        const int u = cvRound(mp[x][0]), v = cvRound(mp[x][1]);
+        const bool inview = u >= 0 && v >= 0 && u < m.size.width && v < m.size.height &&
+                            m.view_mask.at<uchar>(v, u) != 0;
+        if (!inview || det < 0.25f || det > 4.0f) c[x] = 0;
       }
-      cv::merge(ch, r);
-    };
-    refill(ratio);
-    refill(ratio_l);
+    }
+    cv::Mat low = (conf < 1.0f) & m.mask_roi;
+    low.setTo(0, m.holes_roi);
+    any_dropped = cv::countNonZero(low) > 0;
+  } else {
+    conf = m.conf_base;
   }
+  // Untrusted pixels are refilled from trusted neighbours (normalised convolution); then the
+  // neutral marker discs, which carry no measurement, from their rims.
+  if (any_dropped) {
+    cv::Mat fw = conf.clone();
+    fw.setTo(0, m.holes_roi);
+    const cv::Mat filled = WeightedSmooth(dev, fw, ro.fill_sigma_px, 2);
+    for (int y = 0; y < roi.height; ++y) {
+      float* o = dev.ptr<float>(y);
+      const float* f = filled.ptr<float>(y);
+      const float* w = fw.ptr<float>(y);
+      for (int x = 0; x < roi.width; ++x) {
+        if (w[x] >= 1.0f) continue;
+        for (int c = 0; c < 4; ++c) o[4 * x + c] = f[4 * x + c] + w[x] * (o[4 * x + c] - f[4 * x + c]);
+      }
+    }
+  }
+  ApplyFill(m.holes, dev);
+  const cv::Mat* final_dev = &dev;
   if (m.options.ratio.smooth_sigma_px > 0) {
-    const double s = m.options.ratio.smooth_sigma_px;
-    cv::GaussianBlur(ratio, ratio, {0, 0}, s);
-    cv::GaussianBlur(ratio_l, ratio_l, {0, 0}, s);
+    cv::GaussianBlur(dev, m.dev_s, {0, 0}, m.options.ratio.smooth_sigma_px);
+    final_dev = &m.dev_s;
   }
-  cv::Mat outside = m.mask == 0;
-  ratio.setTo(cv::Scalar::all(1.0), outside);
-  ratio_l.setTo(1.0, outside);
-
-  out.dropped_fraction = 1.0 - cv::countNonZero((conf >= 0.5) & m.mask) /
-                                   std::max(1.0, static_cast<double>(cv::countNonZero(m.mask)));
-  out.ratio = ratio;
-  out.ratio_luma = ratio_l;
-  out.confidence = conf;
-  out.warp_map = map;
-  out.warped = warped;
+  // Full-image outputs: 1 outside the mask.
+  out.ratio.create(m.size, CV_32FC3);
+  out.ratio_luma.create(m.size, CV_32F);
+  out.ratio.setTo(cv::Scalar::all(1.0));
+  out.ratio_luma.setTo(1.0);
+  for (int y = 0; y < roi.height; ++y) {
+    const float* d = final_dev->ptr<float>(y);
+    const uchar* mk = m.mask_roi.ptr<uchar>(y);
+    float* r3 = out.ratio.ptr<float>(roi.y + y) + 3 * roi.x;
+    float* rl = out.ratio_luma.ptr<float>(roi.y + y) + roi.x;
+    for (int x = 0; x < roi.width; ++x) {
+      if (!mk[x]) continue;
+      r3[3 * x] = 1.0f + d[4 * x];
+      r3[3 * x + 1] = 1.0f + d[4 * x + 1];
+      r3[3 * x + 2] = 1.0f + d[4 * x + 2];
+      rl[x] = 1.0f + d[4 * x + 3];
+    }
+  }
+  if (keep & kKeepConfidence) {
+    out.confidence = cv::Mat::zeros(m.size, CV_32F);
+    conf.copyTo(out.confidence(roi));
+  }
+  const int in_mask = cv::countNonZero(m.mask_roi);
+  out.dropped_fraction = in_mask > 0 ? 1.0 - cv::countNonZero((conf >= 0.5f) & m.mask_roi) /
+                                                   static_cast<double>(in_mask)
+                                     : 0.0;
+  out.roi = roi;
+  if (keep & kKeepWarp) {
+    out.warp_map = map.clone();
+    out.warped = warped.clone();
+  }
   out.ok = true;
   out.message = "ok";
   return out;

@@ -65,7 +65,7 @@ RbfFitStatus RbfBasis::Factorize(const std::vector<cv::Point2d>& centres,
   }
   const int n = static_cast<int>(centres.size());
   auto name = [&](int i) {
-    return names && static_cast<int>(names->size()) == n ? (*names)[i] : "#" + std::to_string(i);
+    return names && static_cast<int>(names->size()) == n ? (*names)[i] : std::string(1, '#').append(std::to_string(i));
   };
   if (n < 3) {
     status.message = "RBF warp needs at least 3 markers, got " + std::to_string(n);
@@ -178,25 +178,42 @@ cv::Point2d RbfWarp2D::operator()(cv::Point2d p) const {
   return {p.x + dx, p.y + dy};
 }
 
-cv::Mat RbfWarp2D::EvalMap(cv::Size size) const {
+cv::Mat RbfWarp2D::EvalMap(cv::Size size) const { return EvalMap(cv::Rect({0, 0}, size)); }
+
+cv::Mat RbfWarp2D::EvalMap(cv::Rect roi) const {
+  cv::Mat map;
+  EvalMap(roi, map);
+  return map;
+}
+
+void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
   const int n = static_cast<int>(centres_.size());
   const int s = std::max(1, grid_step_);
-  const int gx = (size.width - 1 + s - 1) / s + 1, gy = (size.height - 1 + s - 1) / s + 1;
+  const cv::Size size = roi.size();
+  if (size.width <= 0 || size.height <= 0) {
+    map.create(std::max(0, size.height), std::max(0, size.width), CV_32FC2);
+    return;
+  }
+  // Grid node (i, j) sits at roi-local (i * s, j * s); at least 2 x 2 nodes.
+  const int gx = std::max(2, (size.width - 1 + s - 1) / s + 1),
+            gy = std::max(2, (size.height - 1 + s - 1) / s + 1);
   const float inv_k = static_cast<float>(1.0 / k_px_);
+  const double ox = roi.x, oy = roi.y;
+  // Centres in roi-local coordinates, float: every map value is computed relative to the
+  // roi's corner so float keeps ~1e-5 px resolution at any image size.
   Eigen::ArrayXf cx(n), cy(n), wx(n), wy(n);
   for (int i = 0; i < n; ++i) {
-    cx[i] = static_cast<float>(centres_[i].x);
-    cy[i] = static_cast<float>(centres_[i].y);
+    cx[i] = static_cast<float>(centres_[i].x - ox);
+    cy[i] = static_cast<float>(centres_[i].y - oy);
     wx[i] = static_cast<float>(weights_[i].x);
     wy[i] = static_cast<float>(weights_[i].y);
   }
-  // Kernel part of the displacement at the grid nodes (the affine part is added exactly per
-  // pixel below). Vectorised over the centres.
+  // Kernel part of the displacement at the grid nodes, vectorised over the centres.
   cv::Mat grid(gy, gx, CV_32FC2);
-  Eigen::ArrayXf e(n);
+  Eigen::ArrayXf e(n), dx2(n), dy2(n);
   for (int j = 0; j < gy; ++j) {
     const float y = static_cast<float>(j * s);
-    const Eigen::ArrayXf dy2 = (cy - y).square();
+    dy2 = (cy - y).square();
     cv::Vec2f* row = grid.ptr<cv::Vec2f>(j);
     for (int i = 0; i < gx; ++i) {
       const float x = static_cast<float>(i * s);
@@ -204,77 +221,90 @@ cv::Mat RbfWarp2D::EvalMap(cv::Size size) const {
       row[i] = {(e * wx).sum(), (e * wy).sum()};
     }
   }
-  cv::Mat map(size, CV_32FC2);
+  // Bilinear interpolation of the grid plus the exact affine part, row by row in planar
+  // buffers so the compiler vectorises the inner loops.
+  map.create(size, CV_32FC2);
   const float inv_s = 1.0f / s;
   std::vector<int> x0(size.width);
   std::vector<float> fx(size.width);
   for (int x = 0; x < size.width; ++x) {
-    x0[x] = std::min(x / s, gx - 2 < 0 ? 0 : gx - 2);
+    x0[x] = std::min(x / s, gx - 2);
     fx[x] = (x - x0[x] * s) * inv_s;
   }
+  // Affine part relative to the roi corner: d(p) = A (o + q) + t = A q + (A o + t).
   const float a0 = static_cast<float>(affine_[0]), a1 = static_cast<float>(affine_[1]),
-              a2 = static_cast<float>(affine_[2]), a3 = static_cast<float>(affine_[3]),
-              a4 = static_cast<float>(affine_[4]), a5 = static_cast<float>(affine_[5]);
+              a3 = static_cast<float>(affine_[3]), a4 = static_cast<float>(affine_[4]);
+  const double t0 = affine_[0] * ox + affine_[1] * oy + affine_[2] + ox,
+               t1 = affine_[3] * ox + affine_[4] * oy + affine_[5] + oy;
+  std::vector<float> top_x(gx), top_y(gx);
   for (int y = 0; y < size.height; ++y) {
-    const int y0 = std::min(y / s, gy - 2 < 0 ? 0 : gy - 2);
+    const int y0 = std::min(y / s, gy - 2);
     const float fy = (y - y0 * s) * inv_s;
     const cv::Vec2f* r0 = grid.ptr<cv::Vec2f>(y0);
-    const cv::Vec2f* r1 = grid.ptr<cv::Vec2f>(std::min(y0 + 1, gy - 1));
-    cv::Vec2f* out = map.ptr<cv::Vec2f>(y);
+    const cv::Vec2f* r1 = grid.ptr<cv::Vec2f>(y0 + 1);
+    for (int i = 0; i < gx; ++i) {
+      top_x[i] = r0[i][0] + (r1[i][0] - r0[i][0]) * fy;
+      top_y[i] = r0[i][1] + (r1[i][1] - r0[i][1]) * fy;
+    }
+    float* out = map.ptr<float>(y);
+    const float yf = static_cast<float>(y);
+    // Values are stored in full-image px: o + q + d(o + q).
+    const float bx = static_cast<float>(t0) + a1 * yf, by = static_cast<float>(t1) + (1 + a4) * yf;
     for (int x = 0; x < size.width; ++x) {
-      const int i0 = x0[x], i1 = std::min(i0 + 1, gx - 1);
-      const float f = fx[x];
-      const cv::Vec2f top = r0[i0] * (1 - f) + r0[i1] * f;
-      const cv::Vec2f bot = r1[i0] * (1 - f) + r1[i1] * f;
-      const cv::Vec2f k = top * (1 - fy) + bot * fy;
-      const float xf = static_cast<float>(x), yf = static_cast<float>(y);
-      out[x] = {xf + k[0] + a0 * xf + a1 * yf + a2, yf + k[1] + a3 * xf + a4 * yf + a5};
+      const int i0 = x0[x];
+      const float f = fx[x], xf = static_cast<float>(x);
+      out[2 * x] = top_x[i0] + (top_x[i0 + 1] - top_x[i0]) * f + (1 + a0) * xf + bx;
+      out[2 * x + 1] = top_y[i0] + (top_y[i0 + 1] - top_y[i0]) * f + a3 * xf + by;
     }
   }
-  if (s == 1) return map;
+  if (s == 1) return;
   // Cusp correction: the field minus its interpolant is sum_i w_i (phi_i - interp phi_i), and
   // only a centre's own kernel is far from linear between nodes near it. Adding that term
   // exactly within 2 steps of each centre removes the interpolation error where it is largest.
   // (Hand-written: no library evaluates an RBF field this way.)
   const int R = 2 * s;
   std::vector<float> node_phi;
+  Eigen::ArrayXf rowdx2, rowe, rowint;
   for (int i = 0; i < n; ++i) {
-    const double px = centres_[i].x, py = centres_[i].y;
+    const float px = cx[i], py = cy[i];
     const int xa = std::max(0, static_cast<int>(std::floor(px)) - R),
               xb = std::min(size.width - 1, static_cast<int>(std::ceil(px)) + R);
     const int ya = std::max(0, static_cast<int>(std::floor(py)) - R),
               yb = std::min(size.height - 1, static_cast<int>(std::ceil(py)) + R);
     if (xa > xb || ya > yb) continue;
-    const int ia = std::min(xa / s, std::max(gx - 2, 0)), ib = std::min(xb / s + 1, gx - 1);
-    const int ja = std::min(ya / s, std::max(gy - 2, 0)), jb = std::min(yb / s + 1, gy - 1);
-    const int nw = ib - ia + 1;
+    const int ia = x0[xa], ib = x0[xb] + 1;
+    const int ja = std::min(ya / s, gy - 2), jb = std::min(yb / s, gy - 2) + 1;
+    const int nw = ib - ia + 1, len = xb - xa + 1;
     node_phi.assign(static_cast<size_t>(nw) * (jb - ja + 1), 0.f);
     for (int j = ja; j <= jb; ++j)
       for (int ii = ia; ii <= ib; ++ii)
         node_phi[(j - ja) * nw + (ii - ia)] =
-            static_cast<float>(std::exp(-std::hypot(ii * s - px, j * s - py) / k_px_));
+            std::exp(-std::sqrt((ii * s - px) * (ii * s - px) + (j * s - py) * (j * s - py)) * inv_k);
+    rowdx2.resize(len);
+    rowint.resize(len);
+    for (int x = xa; x <= xb; ++x) rowdx2[x - xa] = (x - px) * (x - px);
     const float wxi = wx[i], wyi = wy[i];
     for (int y = ya; y <= yb; ++y) {
-      const int y0 = std::min(y / s, std::max(gy - 2, 0));
-      const int y1 = std::min(y0 + 1, gy - 1);
+      const int y0 = std::min(y / s, gy - 2);
       const float fy = (y - y0 * s) * inv_s;
       const float* p0 = &node_phi[(y0 - ja) * nw];
-      const float* p1 = &node_phi[(y1 - ja) * nw];
-      cv::Vec2f* out = map.ptr<cv::Vec2f>(y);
-      const double dy2 = (y - py) * (y - py);
+      const float* p1 = &node_phi[(y0 + 1 - ja) * nw];
       for (int x = xa; x <= xb; ++x) {
-        const int i0 = x0[x] - ia, i1 = std::min(x0[x] + 1, gx - 1) - ia;
+        const int c0 = x0[x] - ia;
         const float f = fx[x];
-        const float interp = (p0[i0] * (1 - f) + p0[i1] * f) * (1 - fy) +
-                             (p1[i0] * (1 - f) + p1[i1] * f) * fy;
-        const float exact = static_cast<float>(std::exp(-std::sqrt((x - px) * (x - px) + dy2) / k_px_));
-        const float d = exact - interp;
-        out[x][0] += wxi * d;
-        out[x][1] += wyi * d;
+        const float t = p0[c0] + (p0[c0 + 1] - p0[c0]) * f;
+        const float b = p1[c0] + (p1[c0 + 1] - p1[c0]) * f;
+        rowint[x - xa] = t + (b - t) * fy;
+      }
+      const float dy2y = (y - py) * (y - py);
+      rowe = (-(rowdx2 + dy2y).sqrt() * inv_k).exp() - rowint;
+      float* out = map.ptr<float>(y) + 2 * xa;
+      for (int x = 0; x < len; ++x) {
+        out[2 * x] += wxi * rowe[x];
+        out[2 * x + 1] += wyi * rowe[x];
       }
     }
   }
-  return map;
 }
 
 RbfWarp2D FitRbfWarp(const std::vector<cv::Point2d>& from_px, const std::vector<cv::Point2d>& to_px,

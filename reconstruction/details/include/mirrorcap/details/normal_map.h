@@ -28,6 +28,10 @@ cv::Mat NormalsFromRatio(const cv::Mat& ratio_luma, const cv::Mat& mask,
 // 8-bit BGR image for cv::imwrite, so the file's R, G, B = (nx, ny, nz + 1) / 2 * 255.
 cv::Mat EncodeNormalMap(const cv::Mat& normals);
 
+// EncodeNormalMap(NormalsFromRatio(...)) in one pass over the mask's bounding box (what the
+// ratio job writes).
+cv::Mat NormalMapImage(const cv::Mat& ratio_luma, const cv::Mat& mask, const NormalMapOptions& options);
+
 // Mean angle (degrees) between two unit-normal images over `mask` (nonzero pixels).
 double MeanAngularErrorDeg(const cv::Mat& normals_a, const cv::Mat& normals_b, const cv::Mat& mask);
 

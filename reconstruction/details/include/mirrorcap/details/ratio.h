@@ -51,6 +51,7 @@ struct RefineOptions {
   double base_uncertainty_px = 0.3; // alignment uncertainty assumed everywhere, px
   double max_false_ratio = 0.03;    // drop where |grad ln F_0| * uncertainty exceeds this
   double fill_sigma_px = 6.0;       // refill of dropped pixels: Gaussian of trusted ratios, px
+  int flow_scale = 2;               // the flow is computed at 1 / flow_scale resolution (1 or 2)
   bool Check(std::string* why) const;
 };
 
@@ -84,14 +85,26 @@ cv::Mat CosineBlend(const cv::Mat& a, const cv::Mat& b, double t);
 
 // --- per-frame extraction ------------------------------------------------------------------
 
+// What Process keeps besides the ratios (each costs a full-size copy per frame).
+enum ProcessKeep : unsigned {
+  kKeepNothing = 0,
+  kKeepConfidence = 1,  // FrameDetails::confidence
+  kKeepWarp = 2,        // FrameDetails::warp_map and warped
+  kKeepAll = 3,
+};
+
 struct FrameDetails {
   bool ok = false;
   std::string message;   // why the frame failed (e.g. too few markers), or "ok"
   cv::Mat ratio;         // CV_32FC3 B,G,R ratios; 1 outside the mask
   cv::Mat ratio_luma;    // CV_32F luminance ratio; 1 outside the mask
-  cv::Mat confidence;    // CV_32F in [0, 1] registration confidence (1 everywhere if off)
-  cv::Mat warp_map;      // CV_32FC2: neutral px -> this frame's px (the warp actually used)
-  cv::Mat warped;        // CV_32FC3 the frame's front view in neutral coordinates (filled)
+  cv::Mat confidence;    // CV_32F full image, [0, 1] registration confidence (the mask if
+                         // off); only with kKeepConfidence
+  cv::Rect roi;          // the mask's bounding box: warp_map and warped cover only it
+  cv::Mat warp_map;      // CV_32FC2 over roi: neutral px (roi.x + x, roi.y + y) -> this
+                         // frame's full-image px (the warp actually used); kKeepWarp
+  cv::Mat warped;        // CV_32FC3 over roi: the frame in neutral coordinates (discs
+                         // filled); kKeepWarp
   int markers_used = 0;
   double refine_rms_px = 0;   // RMS of the dense correction inside the mask, px
   double dropped_fraction = 0;  // fraction of mask pixels with confidence < 0.5
@@ -110,14 +123,18 @@ class RatioExtractor {
 
   // Ratio of one frame against the neutral one. Markers absent from either set are ignored;
   // a frame whose markers cannot carry a warp returns ok = false with the reason.
-  FrameDetails Process(const cv::Mat& frame_bgr, const MarkerSet& markers);
+  // `keep`: ProcessKeep bits. Work buffers are reused between calls; returned images are
+  // always fresh (safe to keep).
+  FrameDetails Process(const cv::Mat& frame_bgr, const MarkerSet& markers, unsigned keep = kKeepNothing);
 
   const cv::Mat& mask() const;     // CV_8U 255 where ratios are valid (face, not dark)
   double marker_radius_px() const;
-  const cv::Mat& neutral() const;  // CV_32FC3, markers filled
+  const cv::Mat& neutral() const;  // CV_32FC3, markers filled (inside roi)
+  cv::Rect roi() const;            // bounding box of mask(): the only pixels processed
+
+  struct Impl;  // (public only for the implementation's helpers)
 
  private:
-  struct Impl;
   std::unique_ptr<Impl> impl_;
 };
 

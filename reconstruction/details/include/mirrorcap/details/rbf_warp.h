@@ -70,6 +70,11 @@ class RbfWarp2D {
   // Evaluated exactly at grid nodes every grid_step_px, bilinear in between, and corrected
   // exactly for each centre's own kernel within 2 grid steps of it (where the cusp lives).
   cv::Mat EvalMap(cv::Size size) const;
+  // The same over the rectangle `roi` only: CV_32FC2 of roi.size(), map(y, x) = f(roi.x + x,
+  // roi.y + y) (full-image px). Cost grows with roi.area() and the number of centres.
+  cv::Mat EvalMap(cv::Rect roi) const;
+  // The same into `map` (reallocated only if its size or type differ).
+  void EvalMap(cv::Rect roi, cv::Mat& map) const;
 
   double k_px() const { return k_px_; }
   int grid_step_px() const { return grid_step_; }
