@@ -3,4 +3,14 @@ mirrorcap_add_test(tracking_test
   SOURCES
     ${CMAKE_CURRENT_LIST_DIR}/tracking_detect_test.cc
     ${CMAKE_CURRENT_LIST_DIR}/tracking_track_test.cc
+    ${CMAKE_CURRENT_LIST_DIR}/tracking_session_test.cc
   LIBS mirrorcap_tracking opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+
+# `mirrorcap track` end to end and its error paths (runs build/mirrorcap).
+if(TARGET mirrorcap)
+  mirrorcap_add_test(tracking_cli_test
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/tracking_cli_test.cc
+    LIBS mirrorcap_tracking opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+  add_dependencies(tracking_cli_test mirrorcap)
+endif()
+

@@ -7,6 +7,8 @@ add_library(mirrorcap_tracking
   src/assignment.cc
   src/association.cc
   src/tracker.cc
+  src/corrections.cc
+  src/session.cc
 )
 target_include_directories(mirrorcap_tracking PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mirrorcap_tracking

@@ -31,6 +31,8 @@ bool TrackerOptions::Check(std::string* why) const {
   if (!(consistency_tol_px > 0)) return fail("consistency_tol_px must be positive");
   if (!(max_lost_fraction > 0 && max_lost_fraction <= 1))
     return fail("max_lost_fraction must be in (0, 1]");
+  if (!(sudden_fraction > 0)) return fail("sudden_fraction must be positive");
+  if (sudden_min_tracks < 1) return fail("sudden_min_tracks must be >= 1");
   return true;
 }
 
@@ -40,6 +42,7 @@ const char* TerminationName(TrackRunSummary::Termination t) {
     case TrackRunSummary::Termination::kCancelled: return "cancelled";
     case TrackRunSummary::Termination::kTooManyLost: return "too_many_lost";
     case TrackRunSummary::Termination::kConverged: return "converged";
+    case TrackRunSummary::Termination::kSuddenMotion: return "sudden_motion";
   }
   return "unknown";
 }
@@ -419,7 +422,8 @@ void Tracker::Seed(const cv::Mat& frame, const Tracks2D& tracks, int frame_index
       s.active = HasPosition(o->status);
       s.known = true;
       const Observation* p = tracks.Find(frame_index - direction, vn, markers[m]);
-      if (s.active && p && HasPosition(p->status)) {
+      // Velocity only from a trusted neighbour (a jumped one would carry the jump along).
+      if (s.active && p && (IsObserved(p->status) || p->status == TrackStatus::kInterpolated)) {
         s.vel = s.pos - cv::Point2d(p->u_px, p->v_px);
         s.vel_valid = true;
       }
@@ -530,6 +534,23 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
     std::vector<int> all(nr);
     for (int r = 0; r < nr; ++r) all[r] = r;
     std::vector<int> match = assign(pred, gate, all);
+    // Sudden motion (a dropped stretch of video, a jerk of the head): when most tracks of the
+    // view find nothing near their constant-velocity prediction, nearest-neighbour assignment
+    // can land on the neighbouring dots. Such a frame is flagged whole (jumped) and the pass
+    // stops there for a person, instead of guessing.
+    bool sudden = false;
+    if (nr >= opt.sudden_min_tracks) {
+      int far = 0, counted = 0;
+      for (int r = 0; r < nr; ++r) {
+        if (!st[v][rows[r]].vel_valid) continue;  // no motion model yet: nothing to test
+        if (match[r] < 0 && !Inside(v, pred[r])) continue;  // leaving the view: expected
+        ++counted;
+        if (match[r] < 0 || Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]) > opt.jump_px)
+          ++far;
+      }
+      sudden = counted >= opt.sudden_min_tracks && far > opt.sudden_fraction * counted;
+      if (sudden) rep.sudden_motion = true;
+    }
     // 3. Optical flow for the rows that found nothing or something far from the prediction.
     std::vector<int> need;
     for (int r = 0; r < nr; ++r) {
@@ -616,6 +637,7 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         if (d.partial) status = TrackStatus::kPartial;
         if (far_cv && far_flow) status = TrackStatus::kJumped;
         if (ambiguous[r]) status = TrackStatus::kAmbiguous;
+        if (sudden) status = TrackStatus::kJumped;
         Observe(s, p, &d, status);
         continue;
       }
@@ -637,6 +659,18 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
       }
     }
   }
+  if (rep.sudden_motion) {
+    // One view moved suddenly: the whole frame did (the views are one exposure). Nothing of it
+    // is trusted, nothing is re-acquired; the pass stops here for a person.
+    for (int v = 0; v < NumViews(); ++v)
+      for (int m = 0; m < NumMarkers(); ++m) {
+        TrackState& s = st[v][m];
+        if (!s.exists || wrote[v][m] == 2) continue;
+        if (s.active && s.status != TrackStatus::kPredicted) s.status = TrackStatus::kJumped;
+        Write(tracks, frame, v, m, &rep);
+      }
+    return rep;
+  }
   CrossViewCheck(frame, tracks);
   // 6. Re-acquisition of inactive tracks: at the projection of the marker's 3D position (rig),
   // or near the last position (no rig, flagged jumped).
@@ -647,8 +681,9 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
       TrackState& s = st[v][m];
       if (!s.exists || s.active || !s.editable || wrote[v][m] == 2) continue;
       // Only a position this frame's other views support (not a stale one) may re-acquire.
-      const bool fresh = rig && std::abs(X_frame[m] - frame) <= 10 && st[front][m].active &&
-                         v != front && IsObserved(st[front][m].status);
+      const bool fresh = rig && ((std::abs(X_frame[m] - frame) <= 10 && st[front][m].active &&
+                                  v != front && IsObserved(st[front][m].status)) ||
+                                 (v == front && X_frame[m] == frame));  // from >= 2 mirrors
       std::optional<cv::Point2d> target = fresh ? ProjectMarker(v, m) : std::nullopt;
       double radius = opt.reacquire_rig_px;
       TrackStatus status = TrackStatus::kTracked;
@@ -672,7 +707,7 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         }
       }
       if (best < 0) continue;
-      if (fresh) {
+      if (fresh && v != front) {
         auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
                                    {st[front][m].pos, {D[best].u_px, D[best].v_px}});
         if (!t || t->max_error_px > opt.consistency_tol_px) continue;
@@ -728,6 +763,52 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         }
       }
     }
+    // Rig, front view: markers that come back into the front (they turned away, or were seen
+    // in a mirror only at the neutral frame) are paired with free front detections on the
+    // epipolar curve of their mirror observation, each mirror view in turn, with the same
+    // strict tolerance and every mirror-tracked marker competing.
+    if (rig && v == front) {
+      for (int w = 0; w < NumViews(); ++w) {
+        if (w == front) continue;
+        std::vector<int> mm, dj;
+        std::vector<cv::Point2d> mp, dp;
+        for (int m = 0; m < NumMarkers(); ++m) {
+          const TrackState& s = st[front][m];
+          const TrackState& o = st[w][m];
+          if (!s.exists || s.active || !s.editable || wrote[front][m] == 2) continue;
+          if (!o.active || !IsObserved(o.status)) continue;
+          mm.push_back(m);
+          mp.push_back(o.pos);
+        }
+        if (mm.empty()) continue;
+        std::vector<cv::Point2d> all_mp = mp;
+        for (int m = 0; m < NumMarkers(); ++m) {
+          if (std::find(mm.begin(), mm.end(), m) != mm.end()) continue;
+          if (st[w][m].active && IsObserved(st[w][m].status) && st[front][m].active)
+            all_mp.push_back(st[w][m].pos);
+        }
+        for (int j = 0; j < nd; ++j)
+          if (!taken[v][j] && Inside(v, {D[j].u_px, D[j].v_px})) {
+            dj.push_back(j);
+            dp.emplace_back(D[j].u_px, D[j].v_px);
+          }
+        if (dp.empty()) continue;
+        AssociationOptions strict = opt.association;
+        strict.epipolar_tol_px *= 0.5;
+        ViewAssociation a = AssociateViews(*rig, rig_view[w], all_mp, rig_view[front], dp, strict);
+        for (size_t i = 0; i < mm.size(); ++i) {
+          const int k = a.front_to_mirror[i];
+          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]]) continue;
+          const Detection& d = D[dj[k]];
+          taken[v][dj[k]] = true;
+          TrackState& s = st[front][mm[i]];
+          s.active = false;
+          Observe(s, {d.u_px, d.v_px}, &d,
+                  d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
+          if (s.ref_area <= 0) s.ref_area = d.area_px;
+        }
+      }
+    }
     for (int j = 0; j < nd; ++j)
       if (!taken[v][j]) ++rep.unassigned_detections;
   }
@@ -758,6 +839,13 @@ bool TooManyLost(const FrameReport& fr, double max_fraction) {
   const int occluded = fr.counts.count(TrackStatus::kOccluded) ? fr.counts.at(TrackStatus::kOccluded) : 0;
   const int live = fr.tracks - occluded;
   return live > 0 && lost > max_fraction * live && max_fraction < 1;
+}
+
+void SortFlagged(TrackRunSummary* sum) {
+  std::sort(sum->flagged.begin(), sum->flagged.end(),
+            [](const Observation& a, const Observation& b) {
+              return std::tie(a.frame, a.view, a.marker) < std::tie(b.frame, b.view, b.marker);
+            });
 }
 
 void CheckRange(const FrameSource& source, int from, int to, const std::string& what) {
@@ -817,17 +905,24 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
         sum.message = "cancelled at frame " + std::to_string(f);
         return sum;
       }
+      if (rep.sudden_motion) {
+        sum.termination = TrackRunSummary::Termination::kSuddenMotion;
+        sum.message = "stopped at frame " + std::to_string(f) +
+                      ": sudden motion (most markers far from their predictions; flagged "
+                      "jumped); correct this frame and re-track";
+        SortFlagged(&sum);
+        return sum;
+      }
       if (TooManyLost(rep, options.max_lost_fraction)) {
         sum.termination = TrackRunSummary::Termination::kTooManyLost;
         sum.message = "stopped at frame " + std::to_string(f) +
                       ": most tracks lost or ambiguous; correct this frame and re-track";
+        SortFlagged(&sum);
         return sum;
       }
     }
   }
-  std::sort(sum.flagged.begin(), sum.flagged.end(), [](const Observation& a, const Observation& b) {
-    return std::tie(a.frame, a.view, a.marker) < std::tie(b.frame, b.view, b.marker);
-  });
+  SortFlagged(&sum);
   sum.termination = TrackRunSummary::Termination::kCompleted;
   sum.message = "tracked frames " + std::to_string(sum.first_frame) + ".." +
                 std::to_string(sum.last_frame);
@@ -876,6 +971,11 @@ TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig
       sum.termination = TrackRunSummary::Termination::kConverged;
       sum.message = "re-tracked frames up to " + std::to_string(f) +
                     "; the rest agrees with the previous result";
+      return sum;
+    }
+    if (rep.sudden_motion) {
+      sum.termination = TrackRunSummary::Termination::kSuddenMotion;
+      sum.message = "stopped at frame " + std::to_string(f) + ": sudden motion (flagged jumped)";
       return sum;
     }
     if (TooManyLost(rep, options.max_lost_fraction)) {

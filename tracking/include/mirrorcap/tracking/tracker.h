@@ -57,6 +57,11 @@ struct TrackerOptions {
   double consistency_tol_px = 2;    // rig: front/mirror pair reprojection error limit, px
   double max_lost_fraction = 0.5;   // a pass stops at a frame where more than this fraction of
                                     // the tracks is lost or ambiguous, unitless (1 = never)
+  double sudden_fraction = 0.5;     // a view where more than this fraction of the tracks finds
+                                    // nothing within jump_px of its constant-velocity prediction
+                                    // has moved suddenly: the frame's rows there are flagged
+                                    // jumped and the pass stops, unitless (> 1: never)
+  int sudden_min_tracks = 6;        // the sudden-motion test needs this many tracks in a view
 
   bool Check(std::string* why) const;
 };
@@ -80,6 +85,7 @@ struct FrameReport {
   int unassigned_detections = 0;      // detections no marker claimed (new dots, clutter)
   int flagged = 0;                    // observations that need review
   int tracks = 0;                     // (view, marker) tracks written this frame
+  bool sudden_motion = false;         // a view moved suddenly (TrackerOptions::sudden_fraction)
 };
 
 class Tracker {
@@ -114,7 +120,7 @@ class Tracker {
 
 // Why a pass ended, and what it left for a person.
 struct TrackRunSummary {
-  enum class Termination { kCompleted, kCancelled, kTooManyLost, kConverged };
+  enum class Termination { kCompleted, kCancelled, kTooManyLost, kConverged, kSuddenMotion };
   Termination termination = Termination::kCompleted;
   std::string message;                  // one line
   int first_frame = 0, last_frame = -1; // frames written
