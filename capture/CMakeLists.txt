@@ -8,3 +8,4 @@ target_include_directories(mirrorcap_capture PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/
 target_link_libraries(mirrorcap_capture
   PUBLIC mirrorcap_common opencv_core
   PRIVATE opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
+add_subdirectory(live)
