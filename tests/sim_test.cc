@@ -11,6 +11,7 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <opencv2/aruco/charuco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -191,6 +192,83 @@ TEST(SimRender, AdaptiveSupersamplingMatchesReference) {
               "%.0f levels, %ld of %ld pixels differ\n", t1 - t0, t2 - t1, worst, differing, face_pixels);
   EXPECT_LE(worst, 1.0);
   EXPECT_LT(differing, face_pixels / 100);
+}
+
+// ChArUco: OpenCV's own detector finds the rendered markers in the front view and in the
+// flipped mirror views, and its interpolated corners carry the truth's ids, within 0.3 px.
+TEST(SimCalib, CharucoCornersMatchTruthIds) {
+  RigOptions rig;
+  rig.width_px = 1280;
+  rig.height_px = 720;
+  rig.left_mirror_angle_deg = 66;
+  rig.right_mirror_angle_deg = 68;
+  RenderOptions render;
+  render.seed = 5;
+  CalibTakeOptions calib;
+  calib.frames = 4;
+  ParseBoardSpec("charuco:7x5:20:13:DICT_4X4_50", "board", &calib);
+  ASSERT_EQ(calib.board, CalibTakeOptions::Board::kCharuco);
+  const CalibTake take = RenderCalibTake(rig, render, calib);
+  ASSERT_EQ(take.board_points_mm.size(), 24u);
+  const auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_4X4_50);
+  const auto board = cv::aruco::CharucoBoard::create(7, 5, 20.f, 13.f, dict);
+  // The truth's board frame is OpenCV's shifted by (-square, -square).
+  for (size_t id = 0; id < take.board_points_mm.size(); ++id) {
+    EXPECT_NEAR(take.board_points_mm[id].x(), board->chessboardCorners[id].x - 20, 1e-9);
+    EXPECT_NEAR(take.board_points_mm[id].y(), board->chessboardCorners[id].y - 20, 1e-9);
+  }
+  std::vector<double> errors;
+  int views_with_corners[3] = {0, 0, 0};
+  for (size_t f = 0; f < take.frames.size(); ++f) {
+    cv::Mat gray;
+    cv::cvtColor(take.images[f], gray, cv::COLOR_BGR2GRAY);
+    for (int v = 0; v < 3; ++v) {
+      const BoardViewTruth& vt = take.frames[f].views[v];
+      const cv::Mat mask = PolygonMask(take.rig.layout, v);
+      cv::Mat view(gray.size(), CV_8U, cv::Scalar(90));
+      gray.copyTo(view, mask);
+      const cv::Rect roi = cv::boundingRect(mask);
+      cv::Mat crop = view(roi).clone();
+      const bool mirror = take.rig.rig.views[v].mirror;
+      if (mirror) cv::flip(crop, crop, 1);
+      std::vector<int> marker_ids, ids;
+      std::vector<std::vector<cv::Point2f>> marker_corners;
+      cv::aruco::detectMarkers(crop, dict, marker_corners, marker_ids);
+      if (marker_ids.size() < 2) continue;
+      std::vector<cv::Point2f> corners;
+      cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, crop, board, corners, ids);
+      if (ids.size() >= 6) ++views_with_corners[v];
+      // interpolateCornersCharuco starts from the marker contours (biased by about half a
+      // pixel); refine as for the chessboard, with a window that stays off the markers (they
+      // are 3.5 mm from the corner, 0.175 of a square).
+      double spacing = 1e9;
+      for (size_t i = 0; i < corners.size(); ++i)
+        for (size_t k = i + 1; k < corners.size(); ++k)
+          spacing = std::min(spacing, double(cv::norm(corners[i] - corners[k])));
+      if (!corners.empty())
+        cv::cornerSubPix(crop, corners, cv::Size(std::clamp(int(0.15 * spacing), 2, 5), std::clamp(int(0.15 * spacing), 2, 5)),
+                         cv::Size(-1, -1),
+                         cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 100, 1e-4));
+      for (size_t i = 0; i < ids.size(); ++i) {
+        const cv::Point2d full(mirror ? roi.x + (roi.width - 1) - corners[i].x : roi.x + corners[i].x,
+                               roi.y + corners[i].y);
+        ASSERT_GE(ids[i], 0);
+        ASSERT_LT(ids[i], int(vt.corners.size()));
+        const double e = cv::norm(full - vt.corners[ids[i]]);
+        EXPECT_TRUE(vt.corner_visible[ids[i]]) << "frame " << f << " view " << v << " id " << ids[i];
+        if (e > 0.3) std::printf("[sim]   charuco frame %zu view %d id %d: error %.3f px\n", f, v, ids[i], e);
+        errors.push_back(e);
+      }
+    }
+  }
+  const double max = errors.empty() ? 0 : *std::max_element(errors.begin(), errors.end());
+  std::printf("[sim] charuco 7x5 1280x720: corners found in front %d, left %d, right %d views; %zu "
+              "corners: median %.3f px, max %.3f px\n", views_with_corners[0], views_with_corners[1],
+              views_with_corners[2], errors.size(), Median(errors), max);
+  EXPECT_GE(views_with_corners[0], 3);
+  EXPECT_GE(views_with_corners[1] + views_with_corners[2], 2);
+  EXPECT_GT(errors.size(), 80u);
+  EXPECT_LT(max, 0.3);
 }
 
 TEST(SimRig, ReflectionLayoutAndRayConsistency) {
@@ -414,6 +492,35 @@ TEST(SimOptions, RefusesBadInput) {
   EXPECT_NEAR(ParseMarkerColor("Blue", "c")[0], 0.8, 1e-9);
   EXPECT_NEAR(ParseMarkerColor("0.1,0.2,0.3", "c")[2], 0.3, 1e-9);
   EXPECT_THROW(ParseMarkerColor("purple-ish", "--marker-color"), InputError);
+  // Board specs.
+  CalibTakeOptions b;
+  ParseBoardSpec("chessboard:7x5:12.5", "--board", &b);
+  EXPECT_EQ(b.board, CalibTakeOptions::Board::kChessboard);
+  EXPECT_EQ(b.InnerCols(), 7);
+  EXPECT_NEAR(b.square_mm, 12.5, 1e-12);
+  ParseBoardSpec("charuco:8x6:15:11:DICT_5X5_100", "--board", &b);
+  EXPECT_EQ(b.board, CalibTakeOptions::Board::kCharuco);
+  EXPECT_EQ(b.InnerCols(), 7);
+  EXPECT_EQ(b.InnerRows(), 5);
+  EXPECT_TRUE(b.Check(&why)) << why;
+  for (const char* bad : {"charuco:8x6:15", "chessboard:9x6", "charuco:8x6:15:11:", "ring:3x3:1",
+                          "chessboard:99999999999x6:15"}) {
+    try {
+      ParseBoardSpec(bad, "--board", &b);
+      ADD_FAILURE() << bad;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("--board"), std::string::npos) << bad;
+    }
+  }
+  ParseBoardSpec("charuco:8x6:15:11:DICT_9X9_7", "--board", &b);
+  EXPECT_FALSE(b.Check(&why));
+  EXPECT_NE(why.find("dictionary"), std::string::npos);
+  ParseBoardSpec("charuco:8x6:15:16:DICT_5X5_100", "--board", &b);
+  EXPECT_FALSE(b.Check(&why));
+  EXPECT_NE(why.find("marker_mm"), std::string::npos);
+  ParseBoardSpec("charuco:20x20:15:11:DICT_4X4_50", "--board", &b);
+  EXPECT_FALSE(b.Check(&why));
+  EXPECT_THROW(RenderCalibTake(RigOptions(), RenderOptions(), b), InputError);
 }
 
 TEST(SimFixtures, CommittedFixturesAreConsistent) {
