@@ -41,7 +41,7 @@ void AddRecordCommand(CLI::App& app, Runner& run) {
     std::vector<std::string> set;
     double fps = 0, seconds = 0;
     int64_t frames = 0;
-    int buffers = 4, warm_up = -1;
+    int buffers = 8, warm_up = -1;
     size_t queue_mib = 1024;
     bool lock = false, quiet = false;
   };
@@ -56,7 +56,7 @@ void AddRecordCommand(CLI::App& app, Runner& run) {
   auto* frames = cmd->add_option("--frames", opts->frames, "Stop after N frames")->check(CLI::PositiveNumber);
   auto* seconds = cmd->add_option("--seconds", opts->seconds, "Stop after S seconds")->check(CLI::PositiveNumber);
   frames->excludes(seconds);
-  cmd->add_option("--buffers", opts->buffers, "Driver buffers (4..32)");
+  cmd->add_option("--buffers", opts->buffers, "Driver buffers (4..32, default 8)");
   cmd->add_option("--codec", opts->codec, "Raw formats into .mkv: ffvhuff or ffv1");
   cmd->add_option("--set", opts->set, "Set a control before recording: name=value (repeatable)");
   cmd->add_option("--warm-up", opts->warm_up, "Frames discarded before recording (default 10 with --lock-exposure, else 0)");

@@ -5,6 +5,11 @@
 #include <cmath>
 #include <ctime>
 
+#include <pthread.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <spdlog/spdlog.h>
 
 #include "mirrorcap/common/errors.h"
@@ -165,6 +170,8 @@ void CapturePipeline::Start() {
   started_ = true;
   for (size_t i = 0; i < consumers_.size(); ++i) {
     threads_.emplace_back([this, i] {
+      if (int n = queues_[i]->options_.nice; n > 0)
+        setpriority(PRIO_PROCESS, static_cast<id_t>(::syscall(SYS_gettid)), std::min(n, 19));
       try {
         consumers_[i]->Consume(*queues_[i]);
       } catch (const std::exception& e) {
@@ -275,6 +282,13 @@ void CapturePipeline::Finish(CaptureEnd end, const std::string& message) {
 }
 
 void CapturePipeline::CaptureLoop() {
+  // The capture thread must be scheduled within the buffer pool's slack: ask for real-time
+  // priority, else a higher one; both need privileges (CAP_SYS_NICE) and may be refused.
+  sched_param sp{};
+  sp.sched_priority = 10;
+  if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) != 0 &&
+      setpriority(PRIO_PROCESS, static_cast<id_t>(::syscall(SYS_gettid)), -10) != 0)
+    spdlog::debug("capture thread runs at normal priority (no CAP_SYS_NICE)");
   const StreamConfig& cfg = camera_.Config();
   const double period_s = cfg.fps > 0 ? 1.0 / cfg.fps : 1.0 / 30;
   const int timeout_ms = std::max(50, static_cast<int>(std::lround(options_.poll_periods * period_s * 1000)));

@@ -109,6 +109,7 @@ struct ConsumerOptions {
   bool may_drop = true;     // true: keep the newest frames and count the skipped ones
   size_t max_frames = 2;    // queue depth, frames
   size_t max_bytes = 0;     // queue depth, bytes of frame data; 0: no byte limit
+  int nice = 0;             // added niceness of the consumer's thread (0..19); preview: 5
 };
 
 // What a consumer's thread sees.

@@ -86,7 +86,10 @@ struct StreamRequest {
   uint32_t fourcc = 0;       // 0: the camera's current (V4L2) or default (libcamera) format
   cv::Size size{0, 0};       // pixels; 0x0: the current/default size
   double fps = 0;            // Hz; 0: the current/default rate
-  int buffer_count = 4;      // driver buffers mapped once, >= 4
+  // Driver buffers mapped once, >= 4. The capture thread copies and requeues each buffer at
+  // once, so the pool adds no latency; it is the slack for a capture thread the OS did not
+  // schedule in time (8 buffers: 267 ms at 30 fps).
+  int buffer_count = 8;
   bool Check(std::string* why) const;
 };
 
