@@ -14,3 +14,9 @@ if(TARGET mirrorcap)
   add_dependencies(tracking_cli_test mirrorcap)
 endif()
 
+# Accuracy on the project's simulated mirror rig (renders small takes; mirrorcap_sim).
+if(TARGET mirrorcap_sim)
+  mirrorcap_add_test(tracking_fixture_test
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/tracking_fixture_test.cc
+    LIBS mirrorcap_tracking mirrorcap_sim)
+endif()

@@ -133,7 +133,8 @@ json TrackerOptionsToJson(const TrackerOptions& o) {
       {"consistency_tol_px", o.consistency_tol_px},
       {"max_lost_fraction", o.max_lost_fraction},
       {"sudden_fraction", o.sudden_fraction},
-      {"sudden_min_tracks", o.sudden_min_tracks}};
+      {"sudden_min_tracks", o.sudden_min_tracks},
+      {"entering_depth_tol_mm", o.entering_depth_tol_mm}};
 }
 
 TrackerOptions TrackerOptionsFromJson(const json& j, const std::string& ctx) {
@@ -185,6 +186,7 @@ TrackerOptions TrackerOptionsFromJson(const json& j, const std::string& ctx) {
   GetField(j, "max_lost_fraction", &o.max_lost_fraction, ctx);
   GetField(j, "sudden_fraction", &o.sudden_fraction, ctx);
   GetField(j, "sudden_min_tracks", &o.sudden_min_tracks, ctx);
+  GetField(j, "entering_depth_tol_mm", &o.entering_depth_tol_mm, ctx);
   std::string why;
   if (!o.Check(&why)) throw InputError(ctx + ": " + why);
   return o;

@@ -33,6 +33,7 @@ bool TrackerOptions::Check(std::string* why) const {
     return fail("max_lost_fraction must be in (0, 1]");
   if (!(sudden_fraction > 0)) return fail("sudden_fraction must be positive");
   if (sudden_min_tracks < 1) return fail("sudden_min_tracks must be >= 1");
+  if (!(entering_depth_tol_mm > 0)) return fail("entering_depth_tol_mm must be positive");
   return true;
 }
 
@@ -270,6 +271,31 @@ struct Tracker::Impl {
         X[m] = r.origin_mm + r.dir * depth;
       }
     }
+  }
+
+  // A marker entering a view is paired along an epipolar curve, and a dot of another
+  // (unlabelled, or hidden elsewhere) marker can lie on that curve when the right one is
+  // hidden. Such a wrong pair triangulates off the face: behind or in front of the surface the
+  // marker's neighbours describe. True when the candidate point's depth is within
+  // entering_depth_tol_mm of the distance-weighted depth of the nearest markers triangulated
+  // this frame (front-image neighbours); also true when fewer than two neighbours are known.
+  bool DepthAgreesWithNeighbours(int m, const Eigen::Vector3d& Xc, cv::Point2d front_px,
+                                 int frame) const {
+    std::vector<std::pair<double, double>> near;  // (image distance, depth)
+    for (int j = 0; j < NumMarkers(); ++j) {
+      if (j == m || X_frame[j] != frame || !X[j] || !st[front][j].active) continue;
+      near.emplace_back(Dist(st[front][j].pos, front_px), X[j]->z());
+    }
+    if (near.size() < 2) return true;
+    std::sort(near.begin(), near.end());
+    near.resize(std::min<size_t>(near.size(), 4));
+    double w = 0, z = 0;
+    for (const auto& [d, zz] : near) {
+      const double wi = 1.0 / std::max(d, 1.0);
+      w += wi;
+      z += wi * zz;
+    }
+    return std::abs(Xc.z() - z / w) <= opt.entering_depth_tol_mm;
   }
 
   FrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
@@ -755,6 +781,9 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
           const int k = a.front_to_mirror[i];
           if (k < 0 || a.ambiguous[i] || taken[v][dj[k]]) continue;
           const Detection& d = D[dj[k]];
+          auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
+                                     {fp[i], {d.u_px, d.v_px}});
+          if (!t || !DepthAgreesWithNeighbours(fm[i], t->point_mm, fp[i], frame)) continue;
           taken[v][dj[k]] = true;
           TrackState& s = st[v][fm[i]];
           s.active = false;
@@ -800,6 +829,10 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
           const int k = a.front_to_mirror[i];
           if (k < 0 || a.ambiguous[i] || taken[v][dj[k]]) continue;
           const Detection& d = D[dj[k]];
+          auto t = TriangulatePixels(*rig, {rig_view[w], rig_view[front]},
+                                     {mp[i], {d.u_px, d.v_px}});
+          if (!t || !DepthAgreesWithNeighbours(mm[i], t->point_mm, {d.u_px, d.v_px}, frame))
+            continue;
           taken[v][dj[k]] = true;
           TrackState& s = st[front][mm[i]];
           s.active = false;
