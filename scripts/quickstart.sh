@@ -13,7 +13,7 @@ mc=./build/mirrorcap
 
 echo "== 1. calibrate the rig from the board take -> $out/rig.json"
 $mc calibrate --input "$data/calib" --layout "$data/calib/layout.json" \
-  --target chessboard:9x6:20 --out "$out/rig.json" --plot "$out/calibration_residuals.png"
+  --target chessboard:9x6:15 --out "$out/rig.json" --plot "$out/calibration_residuals.png"
 
 echo "== 2. the face take and its views -> $out/views"
 $mc info --input "$data/face" --layout "$data/face/layout.json"

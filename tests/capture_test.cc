@@ -96,6 +96,13 @@ TEST(ImageSequence, BadFoldersGiveClearErrors) {
   WriteSequence(mixed, 2, {32, 32}, "other_%04d.png");
   ExpectError([&] { OpenReplay(mixed); }, "mixed");
 
+  // An un-numbered image beside the frames (a mask) is not a frame.
+  fs::path extra = TempDir("extra");
+  WriteSequence(extra, 3, {32, 32}, "frame_%04d.png");
+  cv::imwrite((extra / "face_mask.png").string(), NumberedFrame(0, {32, 32}));
+  EXPECT_EQ(OpenReplay(extra)->FrameCount(), 3);
+  fs::remove_all(extra);
+
   fs::path sizes = TempDir("sizes");
   WriteSequence(sizes, 3, {32, 32}, "frame_%04d.png");
   cv::imwrite((sizes / "frame_0002.png").string(), NumberedFrame(2, {48, 32}));

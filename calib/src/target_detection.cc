@@ -103,6 +103,18 @@ std::optional<TargetDetection> DetectCharuco(const ViewCrop& crop, const cv::Mat
   std::vector<int> ids;
   cv::aruco::interpolateCornersCharuco(marker_corners, marker_ids, grey, board, corners, ids);
   if (ids.size() < 6) return std::nullopt;
+  // interpolateCornersCharuco starts from the marker outlines, which sit about half a pixel
+  // off on a real edge; refine on the chessboard corners themselves, with a window small
+  // enough to stay off the neighbouring markers.
+  double spacing = 1e9;
+  for (size_t i = 0; i < corners.size(); ++i)
+    for (size_t j = i + 1; j < corners.size(); ++j)
+      if (std::abs(ids[i] - ids[j]) == 1) spacing = std::min(spacing, cv::norm(corners[i] - corners[j]));
+  if (spacing < 1e9) {
+    const int half = std::clamp(static_cast<int>(spacing * 0.15), 2, 8);
+    cv::cornerSubPix(grey, corners, {half, half}, {-1, -1},
+                     cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 1e-4));
+  }
   TargetDetection det;
   det.view = crop.view;
   det.ids_are_exact = true;

@@ -39,9 +39,9 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
     if (!IsImageExtension(p.extension().string())) continue;
     std::smatch m;
     const std::string stem = p.stem().string();
-    if (!std::regex_match(stem, m, kNumbered)) {
-      throw InputError(p.string() + ": image file name has no frame number");
-    }
+    // Un-numbered images (a mask, a thumbnail) are not frames; numbered ones of another
+    // prefix are, and make the folder ambiguous (below).
+    if (!std::regex_match(stem, m, kNumbered)) continue;
     groups[{m[1].str(), p.extension().string()}].push_back({std::stoll(m[2].str()), p});
   }
   Require(!ec, folder.string(), "cannot list folder: " + ec.message());

@@ -2,13 +2,40 @@
 
 #include "mirrorcap/capture/frame_source.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/tracking/session.h"
 
 namespace mirrorcap {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+// A tracking session (session.json): its rig, current tracks (base + edit history) and input.
+ReconstructInput FromTrackingSession(const fs::path& dir, const fs::path& input) {
+  const SessionData session = LoadSession(dir);
+  Require(session.rig.has_value(), (dir / "session.json").string(),
+          "the session has no calibrated rig (track with --rig rig.json, after mirrorcap calibrate)");
+  ReconstructInput in;
+  in.context = dir.string();
+  in.rig = *session.rig;
+  const auto source = OpenReplay(input.empty() ? session.InputPath() : input);
+  in.input_size = source->FrameSize();
+  in.frame_count = source->FrameCount();
+  in.rate_hz = source->Fps();
+  in.observations = session.tracks.All();
+  in.markers = session.labels.empty() ? session.tracks.Markers() : session.labels;
+  for (const Observation& o : in.observations)
+    Require(o.frame < in.frame_count, (dir / "tracks2d.csv").string(),
+            "frame " + std::to_string(o.frame) + " is past the last frame of " +
+                source->Describe());
+  return in;
+}
+
+}  // namespace
+
 ReconstructInput LoadReconstructSession(const fs::path& dir, const fs::path& input) {
   Require(fs::is_directory(dir), dir.string(), "session folder not found");
+  if (fs::exists(dir / "session.json")) return FromTrackingSession(dir, input);
   const fs::path rig_path = dir / "rig.json";
   Require(fs::exists(rig_path), rig_path.string(),
           "missing: the session has no calibrated rig (run mirrorcap calibrate first)");

@@ -1,6 +1,8 @@
 #pragma once
-// Reads what reconstruction needs from a session folder. Interim reader, until the tracking
-// module's session API (tracking/session.h, LoadSession) exists; then it should delegate:
+// Reads what reconstruction needs from a session folder:
+//   - a tracking session (session.json present): through LoadSession (tracking/session.h):
+//     its rig (required), current tracks (base + edit history), labels and input;
+//   - otherwise a bare folder (sessions written by other tools):
 //   <session>/rig.json       calibrated rig (calib/rig.h), required
 //   <session>/tracks2d.csv   2D tracks (docs/tracking.md), required
 //   frames: `input` if given, else <session>/frames/ (image folder) or the first of
