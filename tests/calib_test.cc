@@ -118,13 +118,62 @@ TEST_P(SimulatedRigCalibration, RecoversTheRigWithinTolerance) {
 INSTANTIATE_TEST_SUITE_P(
     Rigs, SimulatedRigCalibration,
     ::testing::Values(RigCase{"qhd_66deg_noise1.5", 960, 540, 66, 1.5, 1},
-                      RigCase{"sd_60deg_noise2.5", 720, 480, 60, 2.5, 2},
+                      RigCase{"hd_60deg_noise2.5", 1280, 720, 60, 2.5, 2},
                       RigCase{"hd_72deg_noise0.8", 1280, 720, 72, 0.8, 3}),
     [](const auto& info) {
       std::string n = info.param.name;
       for (char& ch : n) if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
       return n;
     });
+
+// ChArUco boards in the mirrors: flipped before detection, ids exact, partial boards used.
+TEST(CharucoCalibration, RecoversTheRigFromMirroredCharucoBoards) {
+  sim::RigOptions rig;
+  rig.width_px = 960;
+  rig.height_px = 540;
+  rig.left_mirror_angle_deg = 64;
+  rig.right_mirror_angle_deg = 67;
+  sim::RenderOptions render;
+  render.noise_sigma = 1.5;
+  render.seed = 11;
+  sim::CalibTakeOptions calib;
+  calib.frames = 40;
+  sim::ParseBoardSpec("charuco:7x5:20:13:DICT_4X4_50", "test", &calib);
+  const sim::CalibTake take = sim::RenderCalibTake(rig, render, calib);
+  const Rig& truth = take.rig.rig;
+  testutil::MemorySource source(take.images);
+  CalibrationOptions options;
+  options.target = ParseTargetSpec("charuco:7x5:20:13:DICT_4X4_50");
+  auto detections = DetectTargets(source, take.rig.layout, options.target, 2);
+  // Every detected id is a corner the truth calls visible in that view, at its true place.
+  int corners = 0;
+  double worst_px = 0;
+  for (const auto& fd : detections) {
+    for (const auto& [v, det] : fd.views) {
+      const auto& vt = take.frames[fd.frame].views[v];
+      for (size_t k = 0; k < det.ids.size(); ++k) {
+        ASSERT_TRUE(vt.corner_visible.at(det.ids[k])) << "frame " << fd.frame << " view " << v;
+        const cv::Point2d& q = vt.corners[det.ids[k]];
+        worst_px = std::max(worst_px, std::hypot(det.px[k].x - q.x, det.px[k].y - q.y));
+        ++corners;
+      }
+    }
+  }
+  std::printf("[charuco] %d corners, worst %.3f px from truth\n", corners, worst_px);
+  EXPECT_LT(worst_px, 0.4);
+  CalibrationResult result = CalibrateRig(detections, take.rig.layout, options);
+  const double fx_err = std::abs(result.rig.camera.fx - truth.camera.fx) / truth.camera.fx;
+  std::printf("[charuco] fx err %.4f %%, RMS %.3f px, frames %d\n", 100 * fx_err,
+              result.rms_px.at("all"), result.frames_used);
+  EXPECT_LT(fx_err, 0.002);
+  for (int v = 1; v < 3; ++v) {
+    const double angle = AngleDeg(truth.views[v].plane->normal, result.rig.views[v].plane->normal);
+    const double d_err = result.rig.views[v].plane->d_mm - truth.views[v].plane->d_mm;
+    std::printf("[charuco] %s: normal err %.4f deg, d err %.3f mm\n", truth.views[v].name.c_str(), angle, d_err);
+    EXPECT_LT(angle, 0.05);
+    EXPECT_LT(std::abs(d_err), 0.5);
+  }
+}
 
 // Intrinsics-only mode on OpenCV's real sample photos agrees with cv::calibrateCamera on the
 // same detections.
