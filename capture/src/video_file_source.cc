@@ -8,8 +8,10 @@ namespace mirrorcap {
 namespace fs = std::filesystem;
 
 namespace {
-// A forward jump shorter than this is decoded through rather than sought.
-constexpr int kMaxForwardDecode = 48;
+// A forward jump shorter than this is decoded through rather than sought: OpenCV's FFmpeg
+// seek itself lands up to 16 frames early and decodes forward (even for intra-only codecs),
+// so decoding through a shorter jump is never slower.
+constexpr int kMaxForwardDecode = 16;
 }  // namespace
 
 VideoFileSource::VideoFileSource(const fs::path& file) : file_(file) {
