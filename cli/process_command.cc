@@ -112,7 +112,7 @@ void RunProcess(const ProcessOptions& o) {
   if (!o.no_ratio) {
     DetailsSession details = LoadDetailsSession(session_dir);
     RatioJobOptions ratio = o.ratio;
-    ratio.neutral_frame = details.neutral_frame;
+    ratio.neutral_frame = config.neutral_frame;
     ratio.normals = o.normals;
     const RatioJobSummary sum = RunRatioJob(details.input, ratio, out, [](int d, int t) {
       StageProgress("ratio", d, t);
