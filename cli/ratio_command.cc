@@ -32,7 +32,7 @@ void AddRatioCommand(CLI::App& app, Runner& run) {
   };
   auto o = std::make_shared<Options>();
   CLI::App* cmd = app.add_subcommand("ratio", "Ratio images (and normal maps) of a tracked session");
-  cmd->add_option("--session", o->session, "Session folder (tracks2d.csv, layout.json, frames)")->required();
+  cmd->add_option("--session", o->session, "Session folder (session.json from mirrorcap track, or tracks2d.csv + frames/)")->required();
   cmd->add_option("--out", o->out, "Output folder (ratio/, normal/ are created)")->required();
   cmd->add_option("--input", o->input, "Frames (folder or video) if not in the session");
   cmd->add_option("--every", o->job.every, "Keyframe spacing; in-betweens cosine-interpolated")->default_val(1);
@@ -40,15 +40,16 @@ void AddRatioCommand(CLI::App& app, Runner& run) {
   cmd->add_flag("--normals", o->job.normals, "Also write normal maps");
   cmd->add_option("--strength", o->job.normal.strength, "Normal-map relief per unit ln(ratio), px")->default_val(8.0);
   cmd->add_flag("--directx", o->job.normal.directx, "DirectX normal maps (+y down)");
-  cmd->add_option("--neutral", o->job.neutral_frame, "Neutral frame index")->default_val(0);
+  CLI::Option* neutral = cmd->add_option("--neutral", o->job.neutral_frame, "Neutral frame index (default: the session's)");
   cmd->add_flag("--plain", o->plain, "The paper's plain RBF warp: no dense refinement, no confidence");
   cmd->add_option("--smooth", o->job.details.ratio.smooth_sigma_px, "Ratio smoothing sigma, px (0 = off)")->default_val(1.0);
   cmd->add_option("--marker-radius", o->job.details.ratio.marker_radius_px, "Masked disc per marker, px (0 = estimate)")->default_val(0.0);
   cmd->add_flag("--previews", o->job.previews, "Write 16-bit PNG previews");
   cmd->add_flag("--confidence", o->job.confidence_maps, "Write per-frame confidence PNGs");
   cmd->add_flag("--use-interpolated", o->use_interpolated, "Also use interpolated marker positions");
-  cmd->callback([o, &run] {
-    run = [o] {
+  cmd->callback([o, neutral, &run] {
+    const bool neutral_given = neutral->count() > 0;
+    run = [o, neutral_given] {
       if (o->plain) {
         o->job.details.refine.mode = RefineMode::kNone;
         o->job.details.refine.confidence = false;
@@ -56,6 +57,7 @@ void AddRatioCommand(CLI::App& app, Runner& run) {
       std::string why;
       Require(o->job.Check(&why), "ratio", why);
       DetailsSession s = LoadDetailsSession(o->session, o->input, o->use_interpolated);
+      if (!neutral_given) o->job.neutral_frame = s.neutral_frame;
       const RatioJobSummary sum = RunRatioJob(s.input, o->job, o->out, [](int d, int t) {
         return PrintProgress("ratio", d, t);
       });

@@ -14,6 +14,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/tracking/session.h"
 #include "mirrorcap/tracking/tracks.h"
 
 namespace mirrorcap {
@@ -164,6 +166,40 @@ TEST(DetailsCli, RatioWritesTheContractFiles) {
   EXPECT_TRUE(fs::exists(tout / "transfer_00002.png"));
 }
 
+// A tracking session (session.json, written by the tracking module's Session) over the same
+// frames, with neutral frame 1: ratio reads it through LoadSession and uses its neutral frame.
+TEST(DetailsCli, RatioReadsATrackingSession) {
+  const fs::path bare = MakeSession("for_session");
+  const fs::path dir = TmpRoot() / "tracking_session";
+  fs::remove_all(dir);
+  SessionConfig config;
+  config.input = fs::absolute(bare / "frames").string();
+  config.neutral_frame = 1;
+  auto session = Session::Create(dir, config, WholeImageLayout(kSize), nullptr);
+  const Tracks2D tracks = LoadTracks2D(bare / "tracks2d.csv");
+  session->SetAutomaticResult(tracks, tracks.Markers());
+  session.reset();
+  ASSERT_TRUE(fs::exists(dir / "session.json"));
+  const fs::path out = TmpRoot() / "tracking_session_out";
+  fs::remove_all(out);
+  const CliRun r = Cli("ratio --session " + dir.string() + " --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const cv::Mat r1 = cv::imread((out / "ratio" / "ratio_00001.exr").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(r1.type(), CV_32FC3);
+  cv::Mat ne = r1 != 1.0f;
+  EXPECT_EQ(cv::countNonZero(ne.reshape(1)), 0) << "frame 1 is the session's neutral frame";
+  const cv::Mat r0 = cv::imread((out / "ratio" / "ratio_00000.exr").string(), cv::IMREAD_UNCHANGED);
+  ne = r0 != 1.0f;
+  EXPECT_GT(cv::countNonZero(ne.reshape(1)), 0);
+  // A broken session.json is named in the one-line error.
+  std::ofstream(dir / "session.json") << "{\"format\": \"something else\"}";
+  fs::remove_all(out);
+  const CliRun e = Cli("ratio --session " + dir.string() + " --out " + out.string());
+  EXPECT_EQ(e.code, 2);
+  EXPECT_NE(LastLine(e.err).find("session.json"), std::string::npos) << e.err;
+  ExpectNothingWritten(out);
+}
+
 struct ErrorCase {
   std::string what, args, expect;  // expect: a piece of the one-line message
 };
@@ -215,7 +251,7 @@ TEST(DetailsCli, TransferErrorPaths) {
   std::ofstream(notimage) << "not a png";
   const std::string sess = "--session " + s.string();
   const std::vector<ErrorCase> cases = {
-      {"missing image", sess + " --target-image " + (TmpRoot() / "none.png").string() + " --target-points " + good.string(), "none.png"},
+      {"missing image", sess + " --target-image " + (TmpRoot() / "none.png").string() + " --target-points " + good.string(), "none.png: target image not found"},
       {"unreadable image", sess + " --target-image " + notimage.string() + " --target-points " + good.string(), "notimage.png"},
       {"missing points", sess + " --target-image " + bpath.string() + " --target-points " + (TmpRoot() / "none.json").string(), "none.json"},
       {"points not json", sess + " --target-image " + bpath.string() + " --target-points " + notjson.string(), "tnotjson.json"},

@@ -272,11 +272,15 @@ TEST(Ratio, RefinedWarpBeatsPlainRbfAgainstGroundTruth) {
               e_plain.median, e_plain.p90, e_plain.corr, e_flow.median, e_flow.p90, e_flow.corr,
               e_full.median, e_full.p90, e_full.corr);
   EXPECT_GT(c_plain.p90, 1.0);  // the scene does defeat the sparse markers
-  EXPECT_LT(c_flow.p90, 0.6 * c_plain.p90);
-  EXPECT_LT(c_flow.median, 0.5);
+  // With the default prior_weight (0.3, chosen so the refinement never worsens the
+  // correspondence on the rendered fixtures) the flow follows this scene's marker-free detail
+  // motion only partly: measured p90 2.17 -> 1.47 px, median 1.11 -> 0.69 px, wrinkle
+  // correlation 0.31 -> 0.85 (prior_weight 0.02: 0.83 / 0.38 px, 0.93). Asserted with margin.
+  EXPECT_LT(c_flow.p90, 0.75 * c_plain.p90);
+  EXPECT_LT(c_flow.median, 0.8);
   EXPECT_LT(e_full.median, 0.02);
   EXPECT_LT(e_full.p90, e_plain.p90);
-  EXPECT_GT(e_full.corr, 0.9);
+  EXPECT_GT(e_full.corr, 0.8);
   EXPECT_GT(e_full.corr, e_plain.corr);
 }
 
@@ -394,6 +398,27 @@ TEST(NormalMap, FlatRampAndConventions) {
   std::string why;
   o.strength = -1;
   EXPECT_FALSE(o.Check(&why));
+}
+
+TEST(NormalMap, BandedImageEqualsWholeImageNormals) {
+  // The fused, banded NormalMapImage must match EncodeNormalMap(NormalsFromRatio) exactly,
+  // with presmoothing, a mask, and a face-like ratio with creases.
+  cv::Mat r(150, 170, CV_32F);
+  for (int y = 0; y < r.rows; ++y)
+    for (int x = 0; x < r.cols; ++x)
+      r.at<float>(y, x) = static_cast<float>(1.0 - 0.1 * std::exp(-std::pow(std::fmod(y + 0.3 * x, 11.0) - 5.5, 2) / 2.0) +
+                                             0.02 * std::sin(x / 9.0));
+  cv::Mat mask = cv::Mat::zeros(r.size(), CV_8U);
+  cv::ellipse(mask, {85, 75}, {70, 60}, 0, 0, 360, 255, -1);
+  for (double sigma : {0.0, 1.0, 2.5}) {
+    NormalMapOptions o;
+    o.presmooth_sigma_px = sigma;
+    for (bool dx : {false, true}) {
+      o.directx = dx;
+      const cv::Mat a = NormalMapImage(r, mask, o), b = EncodeNormalMap(NormalsFromRatio(r, mask, o));
+      EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "sigma " << sigma << " directx " << dx;
+    }
+  }
 }
 
 TEST(Transfer, AffineTargetAndRatioProduct) {

@@ -27,13 +27,16 @@ struct Slopes {
   cv::Mat du, drow;  // CV_32F over box
 };
 
-Slopes ComputeSlopes(const cv::Mat& ratio_luma, const cv::Mat& mask, const NormalMapOptions& o) {
+Slopes ComputeSlopes(const cv::Mat& ratio_luma, const cv::Mat& mask, const NormalMapOptions& o,
+                     cv::Rect box = {}) {
   Slopes s;
   const cv::Rect all(0, 0, ratio_luma.cols, ratio_luma.rows);
-  s.box = mask.empty() ? all : cv::boundingRect(mask);
+  s.box = box.area() > 0 ? box : mask.empty() ? all : cv::boundingRect(mask);
   if (s.box.empty()) return s;
-  // A border of 4 px around the box so the filters see real neighbours at its edge.
-  const cv::Rect ext = cv::Rect(s.box.x - 4, s.box.y - 4, s.box.width + 8, s.box.height + 8) & all;
+  // A border of the filter's radius around the box so the filters see real neighbours at its
+  // edge (a band then gives exactly what the whole image would).
+  const int b = (o.presmooth_sigma_px > 0 ? std::max(1, static_cast<int>(std::ceil(3 * o.presmooth_sigma_px))) : 0) + 1;
+  const cv::Rect ext = cv::Rect(s.box.x - b, s.box.y - b, s.box.width + 2 * b, s.box.height + 2 * b) & all;
   cv::Mat l;
   cv::max(ratio_luma(ext), 1e-3, l);
   cv::log(l, l);
@@ -108,21 +111,28 @@ cv::Mat NormalMapImage(const cv::Mat& ratio_luma, const cv::Mat& mask,
                        const NormalMapOptions& options) {
   // (0, 0, 1) encodes as R = G = 128 (127.5 rounded), B = 255.
   cv::Mat out(ratio_luma.size(), CV_8UC3, cv::Scalar(255, 128, 128));
-  const Slopes s = ComputeSlopes(ratio_luma, mask, options);
-  if (s.box.empty()) return out;
+  const cv::Rect box = mask.empty() ? cv::Rect(0, 0, ratio_luma.cols, ratio_luma.rows) : cv::boundingRect(mask);
   const float ysign = options.directx ? -1.0f : 1.0f;
-  for (int y = 0; y < s.box.height; ++y) {
-    const float* a = s.du.ptr<float>(y);
-    const float* b = s.drow.ptr<float>(y);
-    const uchar* mk = mask.empty() ? nullptr : mask.ptr<uchar>(s.box.y + y) + s.box.x;
-    uchar* o = out.ptr<uchar>(s.box.y + y) + 3 * s.box.x;
-    for (int x = 0; x < s.box.width; ++x) {
-      if (mk && !mk[x]) continue;
-      const float nx = -a[x], ny = b[x] * ysign;
-      const float inv = 1.0f / std::sqrt(nx * nx + ny * ny + 1.0f);
-      o[3 * x] = cv::saturate_cast<uchar>(inv * 127.5f + 127.5f);
-      o[3 * x + 1] = cv::saturate_cast<uchar>(ny * inv * 127.5f + 127.5f);
-      o[3 * x + 2] = cv::saturate_cast<uchar>(nx * inv * 127.5f + 127.5f);
+  // Bands of 32 rows: the filters' temporaries stay small and in cache. Each band's slopes
+  // are computed with a border of the filters' radius, so they equal the whole-box result.
+  const int kBand = 32;
+  for (int y0 = box.y; y0 < box.y + box.height; y0 += kBand) {
+    const cv::Rect band(box.x, y0, box.width, std::min(kBand, box.y + box.height - y0));
+    cv::Mat band_mask = mask.empty() ? cv::Mat() : cv::Mat(mask, band);
+    const Slopes s = ComputeSlopes(ratio_luma, mask.empty() ? cv::Mat() : mask, options, band);
+    for (int y = 0; y < band.height; ++y) {
+      const float* a = s.du.ptr<float>(y);
+      const float* b = s.drow.ptr<float>(y);
+      const uchar* mk = band_mask.empty() ? nullptr : band_mask.ptr<uchar>(y);
+      uchar* o = out.ptr<uchar>(band.y + y) + 3 * band.x;
+      for (int x = 0; x < band.width; ++x) {
+        if (mk && !mk[x]) continue;
+        const float nx = -a[x], ny = b[x] * ysign;
+        const float inv = 1.0f / std::sqrt(nx * nx + ny * ny + 1.0f);
+        o[3 * x] = cv::saturate_cast<uchar>(inv * 127.5f + 127.5f);
+        o[3 * x + 1] = cv::saturate_cast<uchar>(ny * inv * 127.5f + 127.5f);
+        o[3 * x + 2] = cv::saturate_cast<uchar>(nx * inv * 127.5f + 127.5f);
+      }
     }
   }
   return out;

@@ -57,6 +57,8 @@ bool RefineOptions::Check(std::string* why) const {
   if (!(base_uncertainty_px >= 0)) return Fail(why, "refine.base_uncertainty_px must be >= 0");
   if (!(max_false_ratio > 0)) return Fail(why, "refine.max_false_ratio must be > 0");
   if (!(fill_sigma_px > 0)) return Fail(why, "refine.fill_sigma_px must be > 0");
+  if (!(prior_weight >= 0)) return Fail(why, "refine.prior_weight must be >= 0");
+  if (!(robust_px > 0)) return Fail(why, "refine.robust_px must be > 0");
   if (flow_scale != 1 && flow_scale != 2) return Fail(why, "refine.flow_scale must be 1 or 2");
   return true;
 }
@@ -265,6 +267,7 @@ struct RatioExtractor::Impl {
   cv::Mat holes_roi;     // CV_8U the discs over roi
   cv::Mat highpass0;     // CV_8U log-intensity high-pass of the neutral (flow input, flow scale)
   cv::Mat texture_w;     // CV_32F flow weights at flow scale: texture strength inside the mask
+  cv::Mat energy0;       // CV_32F local high-pass energy of the neutral at flow scale
   double texture_prior = 0;
   int flow_scale = 1;
   double radius_px = 4;
@@ -309,6 +312,15 @@ cv::Mat GradLogMax(const cv::Mat& bgr) {
   }
   cv::dilate(risk, risk, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
   return risk;
+}
+
+// Local mean of the squared high-pass (ln units^2) around every pixel.
+cv::Mat LocalEnergy(const cv::Mat& hp8u, double sigma) {
+  cv::Mat h, e;
+  hp8u.convertTo(h, CV_32F, 0.5 / 255.0, -128 * 0.5 / 255.0);
+  e = h.mul(h);
+  cv::GaussianBlur(e, e, {0, 0}, sigma);
+  return e;
 }
 
 std::vector<cv::Point2d> Values(const MarkerSet& m) {
@@ -448,7 +460,8 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
     cv::Mat inside;
     Shrink(m.mask_roi, m.flow_scale).convertTo(inside, CV_32F, 1.0 / 255);
     m.texture_w = e.mul(inside);
-    m.texture_prior = 0.02 * cv::mean(m.texture_w, inside > 0.5)[0] + 1e-9;
+    m.texture_prior = ro.prior_weight * cv::mean(m.texture_w, inside > 0.5)[0] + 1e-9;
+    m.energy0 = LocalEnergy(m.highpass0, 3.0 / m.flow_scale);
     m.flow = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
     m.flow->setUseSpatialPropagation(true);
     m.flow->setFinestScale(0);
@@ -478,15 +491,25 @@ cv::Mat SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
   std::vector<cv::Mat> r;
   cv::split(raw, r);
   std::vector<cv::Mat> f = {cv::Mat::zeros(raw.size(), CV_32F), cv::Mat::zeros(raw.size(), CV_32F)};
-  cv::Mat w = m.texture_w.clone();
-  const double tau = 0.75 / sc;  // px: raw vectors this far off keep ~60 % weight
+  cv::Mat w0 = m.texture_w;
+  if (ro.reject_new_structure) {
+    // A wrinkle (or any detail the neutral lacks) adds high-pass energy in the frame only;
+    // there the raw flow matches structure that has no counterpart: weight (E0 / E1)^2.
+    const cv::Mat e1 = LocalEnergy(hp1, 3.0 / sc);
+    cv::Mat q;
+    cv::divide(m.energy0 + 1e-6, e1 + 1e-6, q);
+    cv::min(q, 1.0, q);
+    w0 = m.texture_w.mul(q.mul(q));
+  }
+  cv::Mat w = w0.clone();
+  const double tau = ro.robust_px / sc;  // px: raw vectors this far off keep ~60 % weight
   const double sg = ro.smooth_sigma_px / sc;
   for (int it = 0; it < 3; ++it) {
     if (it > 0) {
       cv::Mat d0 = r[0] - f[0], d1 = r[1] - f[1], d2 = d0.mul(d0) + d1.mul(d1);
       cv::Mat rw;
       cv::exp(d2 * (-0.5 / (tau * tau)), rw);
-      w = m.texture_w.mul(rw);
+      w = w0.mul(rw);
     }
     cv::Mat den;
     cv::GaussianBlur(w, den, {0, 0}, sg);
@@ -550,7 +573,8 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   const RefineOptions& ro = m.options.refine;
   cv::Mat& warped = m.warped;
   cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  ApplyFill(m.holes, warped);
+  // (Without the flow the discs are only filled in the ratio: its taps lie outside them.)
+  if (ro.mode == RefineMode::kFlow || (keep & kKeepWarp)) ApplyFill(m.holes, warped);
   if (ro.mode == RefineMode::kFlow) {
     const cv::Mat flow = SmoothResidualFlow(m, warped);
     // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
@@ -648,21 +672,31 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     final_dev = &m.dev_s;
   }
   // Full-image outputs: 1 outside the mask.
+  // Every pixel is written once (no separate fill pass over the whole image).
   out.ratio.create(m.size, CV_32FC3);
   out.ratio_luma.create(m.size, CV_32F);
-  out.ratio.setTo(cv::Scalar::all(1.0));
-  out.ratio_luma.setTo(1.0);
-  for (int y = 0; y < roi.height; ++y) {
-    const float* d = final_dev->ptr<float>(y);
-    const uchar* mk = m.mask_roi.ptr<uchar>(y);
-    float* r3 = out.ratio.ptr<float>(roi.y + y) + 3 * roi.x;
-    float* rl = out.ratio_luma.ptr<float>(roi.y + y) + roi.x;
+  for (int y = 0; y < m.size.height; ++y) {
+    float* r3 = out.ratio.ptr<float>(y);
+    float* rl = out.ratio_luma.ptr<float>(y);
+    if (y < roi.y || y >= roi.y + roi.height) {
+      std::fill(r3, r3 + 3 * m.size.width, 1.0f);
+      std::fill(rl, rl + m.size.width, 1.0f);
+      continue;
+    }
+    std::fill(r3, r3 + 3 * roi.x, 1.0f);
+    std::fill(rl, rl + roi.x, 1.0f);
+    std::fill(r3 + 3 * (roi.x + roi.width), r3 + 3 * m.size.width, 1.0f);
+    std::fill(rl + roi.x + roi.width, rl + m.size.width, 1.0f);
+    const float* d = final_dev->ptr<float>(y - roi.y);
+    const uchar* mk = m.mask_roi.ptr<uchar>(y - roi.y);
+    r3 += 3 * roi.x;
+    rl += roi.x;
     for (int x = 0; x < roi.width; ++x) {
-      if (!mk[x]) continue;
-      r3[3 * x] = 1.0f + d[4 * x];
-      r3[3 * x + 1] = 1.0f + d[4 * x + 1];
-      r3[3 * x + 2] = 1.0f + d[4 * x + 2];
-      rl[x] = 1.0f + d[4 * x + 3];
+      const float in = mk[x] ? 1.0f : 0.0f;
+      r3[3 * x] = 1.0f + in * d[4 * x];
+      r3[3 * x + 1] = 1.0f + in * d[4 * x + 1];
+      r3[3 * x + 2] = 1.0f + in * d[4 * x + 2];
+      rl[x] = 1.0f + in * d[4 * x + 3];
     }
   }
   if (keep & kKeepConfidence) {

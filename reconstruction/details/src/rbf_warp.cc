@@ -1,7 +1,9 @@
 #include "mirrorcap/details/rbf_warp.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <sstream>
 
 #include <Eigen/Cholesky>
@@ -12,12 +14,78 @@
 
 namespace mirrorcap {
 
+namespace {
+
+// exp(x) for x <= 0 in float, written so the compiler vectorises it: x = (n + f) ln 2 with n
+// the nearest integer, 2^f by Cephes' exp2f polynomial on [-0.5, 0.5] (relative error ~1e-7),
+// 2^n by building the exponent bits. (Hand-written: std::exp does not vectorise here and the
+// dense map evaluates ~2 million kernels per 720x480 frame.)
+#if defined(__GNUC__)
+#define MIRRORCAP_INLINE inline __attribute__((always_inline))
+#define MIRRORCAP_RESTRICT __restrict__
+#else
+#define MIRRORCAP_INLINE inline
+#define MIRRORCAP_RESTRICT
+#endif
+
+MIRRORCAP_INLINE float ExpNeg(float x) {
+  // Branch-free (selects on integers only), so it vectorises. |t| stays far inside int32 for
+  // any image (k_px >= 0.5 px, see RbfOptions::Check); below 2^-126 the result is 0.
+  const float t = x * 1.44269504088896341f;
+  const int32_t ni = static_cast<int32_t>(t - 0.5f);  // round(t) for t <= 0
+  const float f = t - static_cast<float>(ni);
+  float p = 1.535336188319500e-4f;
+  p = p * f + 1.339887440266574e-3f;
+  p = p * f + 9.618437357674640e-3f;
+  p = p * f + 5.550332471162809e-2f;
+  p = p * f + 2.402264791363012e-1f;
+  p = p * f + 6.931472028550421e-1f;
+  p = p * f + 1.0f;
+  const int32_t nc = ni < -126 ? -126 : ni;
+  const int32_t keep = ni < -126 ? 0 : -1;
+  const float scale = std::bit_cast<float>((nc + 127) << 23);
+  return std::bit_cast<float>(std::bit_cast<int32_t>(p * scale) & keep);
+}
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define MIRRORCAP_CLONES __attribute__((target_clones("arch=haswell", "default")))
+#else
+#define MIRRORCAP_CLONES
+#endif
+
+// Kernel sums over all centres at m nodes of one row (node i at x[i], row offset dy2[j] =
+// (cy_j - y)^2 per centre): sx[i] = sum_j wx_j exp(-|p_i - c_j| / k), likewise sy.
+// Vectorised across the nodes; built for AVX2 as well as the baseline, chosen at run time.
+MIRRORCAP_CLONES
+void KernelRowSums(const float* MIRRORCAP_RESTRICT x, int m, const float* cx, const float* dy2,
+                   const float* wx, const float* wy, int n, float inv_k,
+                   float* MIRRORCAP_RESTRICT sx, float* MIRRORCAP_RESTRICT sy) {
+  for (int i = 0; i < m; ++i) sx[i] = sy[i] = 0.0f;
+  for (int j = 0; j < n; ++j) {
+    const float c = cx[j], d = dy2[j], a = wx[j], b = wy[j];
+    for (int i = 0; i < m; ++i) {
+      const float e = ExpNeg(-std::sqrt((x[i] - c) * (x[i] - c) + d) * inv_k);
+      sx[i] += a * e;
+      sy[i] += b * e;
+    }
+  }
+}
+
+// exp(-sqrt(dx2[i] + d) / k) for i < m.
+MIRRORCAP_CLONES
+void KernelRow(const float* MIRRORCAP_RESTRICT dx2, int m, float d, float inv_k,
+               float* MIRRORCAP_RESTRICT out) {
+  for (int i = 0; i < m; ++i) out[i] = ExpNeg(-std::sqrt(dx2[i] + d) * inv_k);
+}
+
+}  // namespace
+
 bool RbfOptions::Check(std::string* why) const {
   auto fail = [&](const char* m) {
     if (why) *why = m;
     return false;
   };
-  if (!(k_px > 0) || !std::isfinite(k_px)) return fail("k_px must be a positive number of pixels");
+  if (!(k_px >= 0.5) || !std::isfinite(k_px)) return fail("k_px must be a number of pixels >= 0.5");
   if (!(min_separation_px >= 0)) return fail("min_separation_px must be >= 0");
   if (!(max_condition > 1)) return fail("max_condition must be > 1");
   if (grid_step_px < 1 || grid_step_px > 64) return fail("grid_step_px must be in [1, 64]");
@@ -208,18 +276,16 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
     wx[i] = static_cast<float>(weights_[i].x);
     wy[i] = static_cast<float>(weights_[i].y);
   }
-  // Kernel part of the displacement at the grid nodes, vectorised over the centres.
+  // Kernel part of the displacement at the grid nodes, one row of nodes at a time.
   cv::Mat grid(gy, gx, CV_32FC2);
-  Eigen::ArrayXf e(n), dx2(n), dy2(n);
+  std::vector<float> node_x(gx), dy2(n), sx(gx), sy(gx);
+  for (int i = 0; i < gx; ++i) node_x[i] = static_cast<float>(i * s);
   for (int j = 0; j < gy; ++j) {
     const float y = static_cast<float>(j * s);
-    dy2 = (cy - y).square();
+    for (int c = 0; c < n; ++c) dy2[c] = (cy[c] - y) * (cy[c] - y);
+    KernelRowSums(node_x.data(), gx, cx.data(), dy2.data(), wx.data(), wy.data(), n, inv_k, sx.data(), sy.data());
     cv::Vec2f* row = grid.ptr<cv::Vec2f>(j);
-    for (int i = 0; i < gx; ++i) {
-      const float x = static_cast<float>(i * s);
-      e = (-((cx - x).square() + dy2).sqrt() * inv_k).exp();
-      row[i] = {(e * wx).sum(), (e * wy).sum()};
-    }
+    for (int i = 0; i < gx; ++i) row[i] = {sx[i], sy[i]};
   }
   // Bilinear interpolation of the grid plus the exact affine part, row by row in planar
   // buffers so the compiler vectorises the inner loops.
@@ -279,9 +345,10 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
     for (int j = ja; j <= jb; ++j)
       for (int ii = ia; ii <= ib; ++ii)
         node_phi[(j - ja) * nw + (ii - ia)] =
-            std::exp(-std::sqrt((ii * s - px) * (ii * s - px) + (j * s - py) * (j * s - py)) * inv_k);
+            ExpNeg(-std::sqrt((ii * s - px) * (ii * s - px) + (j * s - py) * (j * s - py)) * inv_k);
     rowdx2.resize(len);
     rowint.resize(len);
+    rowe.resize(len);
     for (int x = xa; x <= xb; ++x) rowdx2[x - xa] = (x - px) * (x - px);
     const float wxi = wx[i], wyi = wy[i];
     for (int y = ya; y <= yb; ++y) {
@@ -297,7 +364,8 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
         rowint[x - xa] = t + (b - t) * fy;
       }
       const float dy2y = (y - py) * (y - py);
-      rowe = (-(rowdx2 + dy2y).sqrt() * inv_k).exp() - rowint;
+      KernelRow(rowdx2.data(), len, dy2y, inv_k, rowe.data());
+      rowe -= rowint;
       float* out = map.ptr<float>(y) + 2 * xa;
       for (int x = 0; x < len; ++x) {
         out[2 * x] += wxi * rowe[x];

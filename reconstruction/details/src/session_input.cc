@@ -1,6 +1,7 @@
 #include "mirrorcap/details/session_input.h"
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/tracking/session.h"
 
 namespace mirrorcap {
 namespace fs = std::filesystem;
@@ -16,9 +17,38 @@ std::vector<MarkerSet> FrontMarkersFromTracks(const Tracks2D& tracks, const std:
   return out;
 }
 
+namespace {
+
+void FinishInput(DetailsSession& s, const Tracks2D& tracks, const std::string& layout_name,
+                 bool use_interpolated) {
+  int front = -1;
+  for (size_t v = 0; v < s.layout.views.size() && front < 0; ++v)
+    if (!s.layout.views[v].mirror) front = static_cast<int>(v);
+  Require(front >= 0, layout_name, "no front (non-mirror) view");
+  s.front_view = s.layout.views[front].name;
+  s.input.source = s.source.get();
+  s.input.front_mask = ViewMask(s.layout, front);
+  s.input.markers = FrontMarkersFromTracks(tracks, s.front_view, s.source->FrameCount(), use_interpolated);
+}
+
+}  // namespace
+
 DetailsSession LoadDetailsSession(const fs::path& dir, const fs::path& input, bool use_interpolated) {
   Require(fs::is_directory(dir), dir.string(), "session folder does not exist");
   DetailsSession s;
+  if (fs::exists(dir / "session.json")) {
+    const SessionData data = LoadSession(dir);
+    const fs::path frames = input.empty() ? data.InputPath() : input;
+    Require(fs::exists(frames), frames.string(),
+            "frames not found (session.json's input; or pass --input)");
+    s.source = OpenReplay(frames);
+    s.layout = data.layout;
+    CheckLayoutMatchesFrame(s.layout, s.source->FrameSize(), (dir / "layout.json").string());
+    s.neutral_frame = data.config.neutral_frame;
+    s.from_session_json = true;
+    FinishInput(s, data.tracks, (dir / "layout.json").string(), use_interpolated);
+    return s;
+  }
   fs::path frames = input;
   if (frames.empty()) {
     if (fs::is_directory(dir / "frames")) frames = dir / "frames";
@@ -33,17 +63,9 @@ DetailsSession LoadDetailsSession(const fs::path& dir, const fs::path& input, bo
   } else {
     s.layout = WholeImageLayout(s.source->FrameSize());
   }
-  int front = -1;
-  for (size_t v = 0; v < s.layout.views.size() && front < 0; ++v)
-    if (!s.layout.views[v].mirror) front = static_cast<int>(v);
-  Require(front >= 0, (dir / "layout.json").string(), "no front (non-mirror) view");
-  s.front_view = s.layout.views[front].name;
   const fs::path tracks_path = dir / "tracks2d.csv";
   Require(fs::exists(tracks_path), tracks_path.string(), "missing (track the take first)");
-  const Tracks2D tracks = LoadTracks2D(tracks_path);
-  s.input.source = s.source.get();
-  s.input.front_mask = ViewMask(s.layout, front);
-  s.input.markers = FrontMarkersFromTracks(tracks, s.front_view, s.source->FrameCount(), use_interpolated);
+  FinishInput(s, LoadTracks2D(tracks_path), (dir / "layout.json").string(), use_interpolated);
   return s;
 }
 

@@ -47,6 +47,9 @@ struct RefineOptions {
   double highpass_sigma_px = 6.0;   // log-intensity high-pass before the flow, px
   double smooth_sigma_px = 8.0;     // regularisation: weighted Gaussian of the raw flow, px
   double max_residual_px = 10.0;    // refined residual is clamped to this length, px
+  double prior_weight = 0.3;        // pull of the residual toward 0, relative to mean texture
+  double robust_px = 0.75;          // IRLS scale: raw flow this far off the smooth field, px
+  bool reject_new_structure = true; // downweight where the frame has detail the neutral lacks
   bool confidence = true;           // drop and refill untrusted pixels
   double base_uncertainty_px = 0.3; // alignment uncertainty assumed everywhere, px
   double max_false_ratio = 0.03;    // drop where |grad ln F_0| * uncertainty exceeds this

@@ -1,10 +1,13 @@
 #pragma once
-// Reads what the detail jobs need from a session folder. Interim reader (until the tracking
-// module's session API, tracking/session.h, exists; then it should delegate to LoadSession):
-//   <session>/tracks2d.csv   2D tracks (docs/tracking.md), required
-//   <session>/layout.json    view layout (optional: whole image = front view)
-//   frames: `input` if given, else <session>/frames/ (image folder) or the first of
-//           <session>/input.{mkv,avi,mp4} that exists
+// Reads what the detail jobs need from a session folder:
+//   - a tracking session (session.json present): read with the tracking module's LoadSession
+//     (tracking/session.h): its layout, current tracks (base + edit history), neutral frame,
+//     and frames from session.json's input (or `input` if given);
+//   - otherwise a bare folder (sessions written by other tools):
+//       <session>/tracks2d.csv   2D tracks (docs/tracking.md), required
+//       <session>/layout.json    view layout (optional: whole image = front view)
+//       frames: `input` if given, else <session>/frames/ (image folder) or the first of
+//               <session>/input.{mkv,avi,mp4} that exists
 // The front view is the layout's first non-mirror view. Markers per frame are the front-view
 // observations with status tracked or manual (and interpolated when asked).
 // Thread-safety: reentrant; the returned source is thread-bound.
@@ -25,6 +28,8 @@ struct DetailsSession {
   std::unique_ptr<FrameSource> source;
   ViewLayout layout;
   std::string front_view;
+  int neutral_frame = 0;       // session.json's neutral frame (0 for a bare folder)
+  bool from_session_json = false;
   DetailsInput input;  // input.source points into `source`
 };
 
