@@ -275,7 +275,7 @@ struct RatioExtractor::Impl {
   RbfBasis basis;
   cv::Ptr<cv::DISOpticalFlow> flow;
   // Work buffers reused between frames (fresh large allocations cost page faults per frame).
-  cv::Mat frame_f, map, warped, dev, dev_s, conf;
+  cv::Mat frame_f, map, warped, dev, dev_s, conf, flow_up, grid, composed;
 };
 
 namespace {
@@ -478,7 +478,8 @@ namespace {
 
 // The smoothed residual flow (neutral px, roi layout) between the high-passes, regularised so
 // it cannot bend to absorb a crease (see RefineOptions).
-cv::Mat SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
+// Returns the flow in m.flow_up (roi size) and its RMS inside the mask (px).
+double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
   const RefineOptions& ro = m.options.refine;
   const int sc = m.flow_scale;
   cv::Mat hp1 = Shrink(HighPass8U(Luminance(warped_roi), ro.highpass_sigma_px), sc);
@@ -526,10 +527,18 @@ cv::Mat SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
   cv::Mat scale = cv::min(1.0, lim / cv::max(len, 1e-6)) * static_cast<double>(sc);
   f[0] = f[0].mul(scale);
   f[1] = f[1].mul(scale);
+  // RMS inside the mask, at flow scale (before upsampling).
+  cv::Mat sq = f[0].mul(f[0]) + f[1].mul(f[1]);
+  const cv::Mat inside = m.texture_w > 0;
+  const double rms = cv::countNonZero(inside) > 0 ? std::sqrt(cv::mean(sq, inside)[0]) : 0.0;
   cv::Mat flow;
   cv::merge(f, flow);
-  if (sc > 1) cv::resize(flow, flow, warped_roi.size(), 0, 0, cv::INTER_LINEAR);
-  return flow;
+  if (sc > 1) {
+    cv::resize(flow, m.flow_up, warped_roi.size(), 0, 0, cv::INTER_LINEAR);
+  } else {
+    flow.copyTo(m.flow_up);
+  }
+  return rms;
 }
 
 }  // namespace
@@ -576,24 +585,20 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   // (Without the flow the discs are only filled in the ratio: its taps lie outside them.)
   if (ro.mode == RefineMode::kFlow || (keep & kKeepWarp)) ApplyFill(m.holes, warped);
   if (ro.mode == RefineMode::kFlow) {
-    const cv::Mat flow = SmoothResidualFlow(m, warped);
+    out.refine_rms_px = SmoothResidualFlow(m, warped);
+    const cv::Mat& flow = m.flow_up;
     // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
-    cv::Mat grid(roi.size(), CV_32FC2);
+    cv::Mat& grid = m.grid;
+    grid.create(roi.size(), CV_32FC2);
     for (int y = 0; y < roi.height; ++y) {
       cv::Vec2f* g = grid.ptr<cv::Vec2f>(y);
       const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
       for (int x = 0; x < roi.width; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
     }
-    cv::Mat composed;
-    cv::remap(map, composed, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    composed.copyTo(map);
+    cv::remap(map, m.composed, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    std::swap(m.map, m.composed);
     cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     ApplyFill(m.holes, warped);
-    cv::Mat len;
-    std::vector<cv::Mat> fc;
-    cv::split(flow, fc);
-    cv::magnitude(fc[0], fc[1], len);
-    out.refine_rms_px = std::sqrt(cv::mean(len.mul(len), m.mask_roi)[0]);
   }
 
   // Division, guarded against dark pixels: (F_i + g) / (F_0 + g) - 1 with g = 1 level keeps
