@@ -47,36 +47,58 @@ MIRRORCAP_INLINE float ExpNeg(float x) {
   return std::bit_cast<float>(std::bit_cast<int32_t>(p * scale) & keep);
 }
 
-#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-#define MIRRORCAP_CLONES __attribute__((target_clones("arch=haswell", "default")))
-#else
-#define MIRRORCAP_CLONES
-#endif
-
 // Kernel sums over all centres at m nodes of one row (node i at x[i], row offset dy2[j] =
 // (cy_j - y)^2 per centre): sx[i] = sum_j wx_j exp(-|p_i - c_j| / k), likewise sy.
-// Vectorised across the nodes; built for AVX2 as well as the baseline, chosen at run time.
-MIRRORCAP_CLONES
-void KernelRowSums(const float* MIRRORCAP_RESTRICT x, int m, const float* cx, const float* dy2,
-                   const float* wx, const float* wy, int n, float inv_k,
-                   float* MIRRORCAP_RESTRICT sx, float* MIRRORCAP_RESTRICT sy) {
-  for (int i = 0; i < m; ++i) sx[i] = sy[i] = 0.0f;
-  for (int j = 0; j < n; ++j) {
-    const float c = cx[j], d = dy2[j], a = wx[j], b = wy[j];
-    for (int i = 0; i < m; ++i) {
-      const float e = ExpNeg(-std::sqrt((x[i] - c) * (x[i] - c) + d) * inv_k);
-      sx[i] += a * e;
-      sy[i] += b * e;
-    }
+// Vectorised across the nodes. On x86-64 with GCC an AVX2/FMA build (256-bit vectors) is
+// chosen at run time when the CPU has it.
+#define MIRRORCAP_KERNEL_ROW_SUMS_BODY                                                  \
+  for (int i = 0; i < m; ++i) sx[i] = sy[i] = 0.0f;                                     \
+  for (int j = 0; j < n; ++j) {                                                         \
+    const float c = cx[j], d = dy2[j], a = wx[j], b = wy[j];                            \
+    for (int i = 0; i < m; ++i) {                                                       \
+      const float e = ExpNeg(-std::sqrt((x[i] - c) * (x[i] - c) + d) * inv_k);          \
+      sx[i] += a * e;                                                                   \
+      sy[i] += b * e;                                                                   \
+    }                                                                                   \
+  }
+#define MIRRORCAP_KERNEL_ROW_SUMS_ARGS                                                  \
+  const float* MIRRORCAP_RESTRICT x, int m, const float* cx, const float* dy2,          \
+      const float* wx, const float* wy, int n, float inv_k, float* MIRRORCAP_RESTRICT sx, \
+      float* MIRRORCAP_RESTRICT sy
+#define MIRRORCAP_KERNEL_ROW_BODY \
+  for (int i = 0; i < m; ++i) out[i] = ExpNeg(-std::sqrt(dx2[i] + d) * inv_k);
+#define MIRRORCAP_KERNEL_ROW_ARGS \
+  const float* MIRRORCAP_RESTRICT dx2, int m, float d, float inv_k, float* MIRRORCAP_RESTRICT out
+
+void KernelRowSumsBase(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY }
+void KernelRowBase(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY }
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define MIRRORCAP_AVX2 __attribute__((target("avx2,fma,prefer-vector-width=256")))
+MIRRORCAP_AVX2 void KernelRowSumsAvx2(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY }
+MIRRORCAP_AVX2 void KernelRowAvx2(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY }
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+void KernelRowSums(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) {
+  if (HasAvx2()) {
+    KernelRowSumsAvx2(x, m, cx, dy2, wx, wy, n, inv_k, sx, sy);
+  } else {
+    KernelRowSumsBase(x, m, cx, dy2, wx, wy, n, inv_k, sx, sy);
   }
 }
-
-// exp(-sqrt(dx2[i] + d) / k) for i < m.
-MIRRORCAP_CLONES
-void KernelRow(const float* MIRRORCAP_RESTRICT dx2, int m, float d, float inv_k,
-               float* MIRRORCAP_RESTRICT out) {
-  for (int i = 0; i < m; ++i) out[i] = ExpNeg(-std::sqrt(dx2[i] + d) * inv_k);
+void KernelRow(MIRRORCAP_KERNEL_ROW_ARGS) {
+  if (HasAvx2()) {
+    KernelRowAvx2(dx2, m, d, inv_k, out);
+  } else {
+    KernelRowBase(dx2, m, d, inv_k, out);
+  }
 }
+#else
+void KernelRowSums(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { KernelRowSumsBase(x, m, cx, dy2, wx, wy, n, inv_k, sx, sy); }
+void KernelRow(MIRRORCAP_KERNEL_ROW_ARGS) { KernelRowBase(dx2, m, d, inv_k, out); }
+#endif
 
 }  // namespace
 
