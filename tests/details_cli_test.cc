@@ -1,6 +1,7 @@
 // `mirrorcap ratio` and `mirrorcap transfer` end to end on a small synthetic session folder,
 // and their error paths: exit 2 with one line naming the file or field, nothing half-written.
 
+#include <unistd.h>
 #include <sys/wait.h>
 
 #include <cmath>
@@ -35,7 +36,7 @@ struct CliRun {
   std::string out, err;
 };
 
-fs::path TmpRoot() { return fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / "details_cli"; }
+fs::path TmpRoot() { return fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("details_cli_" + std::to_string(::getpid())); }
 
 CliRun Cli(const std::string& args) {
   const fs::path out = TmpRoot() / "stdout.txt", err = TmpRoot() / "stderr.txt";

@@ -5,6 +5,7 @@
 // front-view projections of the visible ones (perfect tracking), so what is measured is the
 // warp, the ratio and the normal maps themselves.
 
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -67,7 +68,7 @@ const Take* LoadTake() {
 // S 3; written to the build folder and read back like the committed take.
 const Take* HiResTake() {
   static const Take* take = [] {
-    const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / "details_hires_face";
+    const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("details_hires_face_" + std::to_string(::getpid()));
     fs::remove_all(dir);
     sim::RigOptions rig;  // 1280x720
     sim::RenderOptions render;

@@ -1,6 +1,7 @@
 // Self-consistency of the simulated mirror rig (fixtures/): rendered chessboard corners and
 // markers are re-detected where the ground truth says, the ratio truth is exact at frame 0,
 // reflections and visibility agree with the rig model, and bad options are refused.
+#include <unistd.h>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -442,7 +443,7 @@ TEST(SimFiles, WritesTruthFiles) {
   CalibTakeOptions calib;
   calib.frames = 2;
   calib.pose_attempts = 5;
-  const auto dir = std::filesystem::path(MIRRORCAP_BINARY_DIR) / "sim_test_out";
+  const auto dir = std::filesystem::path(MIRRORCAP_BINARY_DIR) / ("sim_test_out_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   const CalibTake take = RenderCalibTake(rig, render, calib);
   WriteCalibTake(take, dir);

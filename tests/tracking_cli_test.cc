@@ -1,6 +1,7 @@
 // `mirrorcap track` end to end on a small synthetic take written to disk, and its error paths
 // (exit 2 with a one-line cause naming the file or flag; nothing written).
 
+#include <unistd.h>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -41,7 +42,7 @@ std::string Cli() { return std::string(MIRRORCAP_BINARY_DIR) + "/mirrorcap"; }
 class TrackCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = fs::path(MIRRORCAP_BINARY_DIR) / "tracking_cli_tmp";
+    root_ = fs::path(MIRRORCAP_BINARY_DIR) / ("tracking_cli_tmp_" + std::to_string(::getpid()));
     fs::remove_all(root_);
     fs::create_directories(root_ / "frames");
     synth::SynthScene scene(24, true);

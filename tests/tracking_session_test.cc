@@ -2,6 +2,7 @@
 // correction) and the session folder (atomic autosave, reopen with history, crash recovery,
 // error paths).
 
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -39,7 +40,7 @@ Tracks2D SmallTracks() {
 }
 
 fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::path(MIRRORCAP_BINARY_DIR) / "tracking_session_tmp" / name;
+  const fs::path d = fs::path(MIRRORCAP_BINARY_DIR) / ("tracking_session_tmp_" + std::to_string(::getpid())) / name;
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

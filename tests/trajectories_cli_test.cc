@@ -1,5 +1,6 @@
 // `mirrorcap reconstruct` end to end on a synthetic session folder, and its error paths.
 
+#include <unistd.h>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -46,7 +47,7 @@ constexpr int kMarkers = 6;
 
 // A session: rig.json, tracks2d.csv from projected truth (0.1 px noise), frames/.
 fs::path MakeSession(const std::string& name, const Rig& rig, bool all_views = true) {
-  const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("trajectories_cli_" + name);
+  const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("trajectories_cli_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir / "frames");
   WriteJsonAtomic(dir / "rig.json", RigToJson(rig));

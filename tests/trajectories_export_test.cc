@@ -1,5 +1,6 @@
 // The CSV / C3D / TRC exports: contracts, round trips through the test readers, bad input.
 
+#include <unistd.h>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -25,7 +26,7 @@ std::string ReadAll(const fs::path& p) {
 }
 
 fs::path TempDir(const std::string& name) {
-  const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("trajectories_" + name);
+  const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("trajectories_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
