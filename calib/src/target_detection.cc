@@ -7,6 +7,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "mirrorcap/calib/aruco_dictionary.h"
 #include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/common/errors.h"
 
@@ -72,20 +73,9 @@ std::optional<TargetDetection> DetectChessboard(const ViewCrop& crop, const cv::
 }
 
 cv::Ptr<cv::aruco::Dictionary> DictionaryByName(const std::string& name) {
-  static const std::pair<const char*, cv::aruco::PREDEFINED_DICTIONARY_NAME> kNames[] = {
-      {"DICT_4X4_50", cv::aruco::DICT_4X4_50},     {"DICT_4X4_100", cv::aruco::DICT_4X4_100},
-      {"DICT_4X4_250", cv::aruco::DICT_4X4_250},   {"DICT_4X4_1000", cv::aruco::DICT_4X4_1000},
-      {"DICT_5X5_50", cv::aruco::DICT_5X5_50},     {"DICT_5X5_100", cv::aruco::DICT_5X5_100},
-      {"DICT_5X5_250", cv::aruco::DICT_5X5_250},   {"DICT_5X5_1000", cv::aruco::DICT_5X5_1000},
-      {"DICT_6X6_50", cv::aruco::DICT_6X6_50},     {"DICT_6X6_100", cv::aruco::DICT_6X6_100},
-      {"DICT_6X6_250", cv::aruco::DICT_6X6_250},   {"DICT_6X6_1000", cv::aruco::DICT_6X6_1000},
-      {"DICT_7X7_50", cv::aruco::DICT_7X7_50},     {"DICT_7X7_100", cv::aruco::DICT_7X7_100},
-      {"DICT_7X7_250", cv::aruco::DICT_7X7_250},   {"DICT_7X7_1000", cv::aruco::DICT_7X7_1000},
-      {"DICT_ARUCO_ORIGINAL", cv::aruco::DICT_ARUCO_ORIGINAL},
-  };
-  for (const auto& [n, id] : kNames)
-    if (name == n) return cv::aruco::getPredefinedDictionary(id);
-  throw InputError("--target: unknown ArUco dictionary '" + name + "' (e.g. DICT_5X5_100)");
+  const int id = ArucoDictionaryId(name);
+  if (id < 0) throw InputError("--target: unknown ArUco dictionary '" + name + "' (e.g. DICT_5X5_100)");
+  return cv::aruco::getPredefinedDictionary(static_cast<cv::aruco::PREDEFINED_DICTIONARY_NAME>(id));
 }
 
 std::optional<TargetDetection> DetectCharuco(const ViewCrop& crop, const cv::Mat& grey,
