@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <string>
 #include <vector>
@@ -15,6 +16,8 @@
 #include <gtest/gtest.h>
 
 #include "mirrorcap/sim/simulator.h"
+#include "mirrorcap/tracking/association.h"
+#include "../tracking/src/surface_prior.h"
 #include "mirrorcap/tracking/detector.h"
 #include "mirrorcap/tracking/marker_color.h"
 #include "mirrorcap/tracking/tracker.h"
@@ -61,7 +64,7 @@ struct Figures {
 };
 
 // Truth view index (rig order) of a layout view.
-int RigView(const sim::FaceTake& take, const std::string& name) {
+int TruthView(const sim::FaceTake& take, const std::string& name) {
   return take.rig.rig.ViewIndex(name);
 }
 
@@ -73,7 +76,7 @@ void ScoreDetection(const sim::FaceTake& take, const DetectorOptions& opt, Figur
     const auto dets = det.Detect(take.images[f]);
     const auto refs = ref.Detect(take.images[f]);
     for (size_t v = 0; v < take.rig.layout.views.size(); ++v) {
-      const int rv = RigView(take, take.rig.layout.views[v].name);
+      const int rv = TruthView(take, take.rig.layout.views[v].name);
       for (const sim::MarkerFrameTruth& m : take.frames[f].markers) {
         const sim::MarkerViewTruth& t = m.views[rv];
         if (t.visibility != sim::MarkerVisibility::kVisible) continue;
@@ -85,6 +88,15 @@ void ScoreDetection(const sim::FaceTake& take, const DetectorOptions& opt, Figur
           return best;
         };
         const double e = nearest(dets[v]);
+        if (std::getenv("MIRRORCAP_TRACK_DIAG"))
+          for (const Detection& d : dets[v])
+            if (std::hypot(d.u_px - t.center_px.x, d.v_px - t.center_px.y) < 1.5 && d.partial)
+              std::printf("[ diag    ] partial frame %zu view %zu err %.3f round %.3f area %.1f"
+                          " cos %.3f at %.1f %.1f\n",
+                          f, v, e, d.roundness, d.area_px, t.cos_view, d.u_px, d.v_px);
+        if (std::getenv("MIRRORCAP_TRACK_DIAG") && e >= 1.5)
+          std::printf("[ diag    ] undetected frame %zu view %zu cos %.3f at %.1f %.1f\n", f, v,
+                      t.cos_view, t.center_px.x, t.center_px.y);
         if (e < 1.5) {
           ++fig->detected;
           fig->detect.Add(e);
@@ -103,7 +115,7 @@ void ScoreTracking(const sim::FaceTake& take, const Tracks2D& tracks, Figures* f
     double best = 1.5;
     for (const Observation& o : tracks.All()) {
       if (o.marker != label || !IsObserved(o.status)) continue;
-      const int rv = RigView(take, o.view);
+      const int rv = TruthView(take, o.view);
       for (size_t k = 0; k < take.frames[o.frame].markers.size(); ++k) {
         const cv::Point2d p = take.frames[o.frame].markers[k].views[rv].center_px;
         const double d = std::hypot(o.u_px - p.x, o.v_px - p.y);
@@ -118,7 +130,7 @@ void ScoreTracking(const sim::FaceTake& take, const Tracks2D& tracks, Figures* f
   const int nm = static_cast<int>(take.labels.size());
   for (size_t v = 0; v < take.rig.layout.views.size(); ++v) {
     const std::string& vn = take.rig.layout.views[v].name;
-    const int rv = RigView(take, vn);
+    const int rv = TruthView(take, vn);
     std::vector<bool> seen_before(nm, false), gone(nm, false);
     for (size_t f = 0; f < take.images.size(); ++f) {
       std::vector<bool> covered(nm, false);
@@ -157,6 +169,16 @@ void ScoreTracking(const sim::FaceTake& take, const Tracks2D& tracks, Figures* f
         if (vis) {
           ++fig->visible;
           if (covered[k]) ++fig->tracked;
+          if (!covered[k] && std::getenv("MIRRORCAP_TRACK_DIAG")) {
+            std::string why = "no label";
+            for (const auto& [label, kk] : id)
+              if (kk == k) {
+                const Observation* o = tracks.Find(static_cast<int>(f), vn, label);
+                why = label + " " + (o ? TrackStatusName(o->status) : "no row");
+              }
+            std::printf("[ diag    ] miss frame %zu view %s truth %d: %s\n", f, vn.c_str(), k,
+                        why.c_str());
+          }
           if (gone[k]) {  // back in the view after having left it
             ++fig->came_back;
             if (covered[k]) ++fig->came_back_tracked;
@@ -292,5 +314,68 @@ TEST(TrackingFixtures, DISABLED_IssueGoalsOnSimulatedRigs) {
     EXPECT_EQ(r.track.switches, 0) << r.name;
     EXPECT_EQ(r.track.wrong_unflagged, 0) << r.name;
     EXPECT_GE(r.track.tracked, 0.99 * r.track.visible) << r.name;
+  }
+}
+
+TEST(TrackingFixtures, DISABLED_DiagCandidates) {
+  for (Case c : Cases()) {
+    c.face.frames = 1;
+    const sim::FaceTake take = sim::RenderFaceTake(c.rig, c.render, c.face);
+    DetectorOptions dopt;
+    dopt.color = ParseMarkerColor(c.color, "color");
+    MarkerDetector det(take.rig.layout, dopt);
+    const auto dets = det.Detect(take.images[0]);
+    const auto& L = take.rig.layout;
+    int fv = -1;
+    for (size_t v = 0; v < L.views.size(); ++v) if (!L.views[v].mirror) fv = int(v);
+    std::vector<cv::Point2d> fp;
+    for (const Detection& d : dets[fv]) fp.emplace_back(d.u_px, d.v_px);
+    auto truth_of = [&](int v, cv::Point2d p) {
+      const int rv = TruthView(take, L.views[v].name);
+      for (size_t k = 0; k < take.frames[0].markers.size(); ++k) {
+        const auto& t = take.frames[0].markers[k].views[rv];
+        if (t.visibility != sim::MarkerVisibility::kHidden &&
+            std::hypot(t.center_px.x - p.x, t.center_px.y - p.y) < 1.5) return int(k);
+      }
+      return -1;
+    };
+    {
+      std::vector<internal::SurfaceSample> smp;
+      for (size_t k = 0; k < take.frames[0].markers.size(); ++k) {
+        const auto& m = take.frames[0].markers[k];
+        const auto& t = m.views[TruthView(take, L.views[fv].name)];
+        if (t.visibility == sim::MarkerVisibility::kVisible) smp.push_back({int(k), t.center_px, m.center_mm});
+      }
+      internal::SurfacePrior prior(smp);
+      std::vector<double> errs;
+      for (const auto& sm : smp) {
+        auto p = prior.Predict(PixelRay3d(take.rig.rig, TruthView(take, L.views[fv].name), sm.key_px), sm.key_px, sm.marker);
+        if (p) errs.push_back(std::abs(p->point_mm.z() - sm.point_mm.z()));
+        std::printf("[ loo     ] marker %d z %.1f pred %.1f rms %.1f\n", sm.marker, sm.point_mm.z(), p ? p->point_mm.z() : -1, p ? p->fit_rms_mm : -1);
+      }
+      std::sort(errs.begin(), errs.end());
+      std::printf("[ loo     ] %zu of %zu predicted; median %.2f p90 %.2f max %.2f mm\n", errs.size(), smp.size(), errs[errs.size()/2], errs[errs.size()*9/10], errs.back());
+    }
+    for (size_t v = 0; v < L.views.size(); ++v) {
+      if (int(v) == fv) continue;
+      std::vector<cv::Point2d> mp;
+      for (const Detection& d : dets[v]) mp.emplace_back(d.u_px, d.v_px);
+      const auto cands = FindPairCandidates(take.rig.rig, TruthView(take, L.views[fv].name), fp,
+                                            TruthView(take, L.views[v].name), mp, AssociationOptions{});
+      for (size_t i = 0; i < fp.size(); ++i) {
+        const int k = truth_of(fv, fp[i]);
+        if (k < 0) continue;
+        const double zt = take.frames[0].markers[k].center_mm.z();
+        std::string line;
+        for (const PairCandidate& pc : cands[i]) {
+          const bool right = truth_of(int(v), mp[pc.mirror]) == k;
+          char buf[96];
+          std::snprintf(buf, sizeof(buf), " %s(err %.2f dz %+.1f)", right ? "RIGHT" : "wrong",
+                        pc.err_px, pc.point_mm.z() - zt);
+          line += buf;
+        }
+        std::printf("[ cand    ] %s view %zu marker %d z %.0f:%s\n", c.name.substr(0, 7).c_str(), v, k, zt, line.c_str());
+      }
+    }
   }
 }

@@ -6,6 +6,7 @@ add_library(mirrorcap_tracking
   src/detector.cc
   src/assignment.cc
   src/association.cc
+  src/surface_prior.cc
   src/tracker.cc
   src/corrections.cc
   src/session.cc

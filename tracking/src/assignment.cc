@@ -129,4 +129,27 @@ std::vector<int> SolveGatedAssignment(const std::vector<std::vector<double>>& co
   return result;
 }
 
+std::vector<double> AssignmentMargins(const std::vector<std::vector<double>>& cost,
+                                      double unassigned_cost, const std::vector<int>& match) {
+  // The solver's objective is the matched costs plus unassigned_cost per unmatched row and
+  // column, i.e. a constant plus the sum of (cost - 2 unassigned_cost) over matched pairs.
+  auto objective = [&](const std::vector<std::vector<double>>& c, const std::vector<int>& m) {
+    double sum = 0;
+    for (size_t r = 0; r < m.size(); ++r)
+      if (m[r] >= 0) sum += c[r][m[r]] - 2 * unassigned_cost;
+    return sum;
+  };
+  const double best = objective(cost, match);
+  std::vector<double> out(match.size(), kNoEdge);
+  std::vector<std::vector<double>> forbidden = cost;
+  for (size_t r = 0; r < match.size(); ++r) {
+    if (match[r] < 0) continue;
+    const double keep = forbidden[r][match[r]];
+    forbidden[r][match[r]] = kNoEdge;
+    out[r] = objective(forbidden, SolveGatedAssignment(forbidden, unassigned_cost)) - best;
+    forbidden[r][match[r]] = keep;
+  }
+  return out;
+}
+
 }  // namespace mirrorcap::internal

@@ -17,4 +17,11 @@ constexpr double kNoEdge = 1e18;
 std::vector<int> SolveGatedAssignment(const std::vector<std::vector<double>>& cost,
                                       double unassigned_cost);
 
+// How much worse the best assignment gets when each chosen pair is forbidden in turn (the
+// cost of the runner-up that does without it; kNoEdge if a row had no pair). A small value
+// means another assignment, possibly of several rows at once, explains the data nearly as
+// well: the pair is ambiguous. `match` is SolveGatedAssignment's answer.
+std::vector<double> AssignmentMargins(const std::vector<std::vector<double>>& cost,
+                                      double unassigned_cost, const std::vector<int>& match);
+
 }  // namespace mirrorcap::internal

@@ -19,6 +19,7 @@ bool AssociationOptions::Check(std::string* why) const {
   if (!(epipolar_tol_px > 0)) return fail("epipolar_tol_px must be positive");
   if (!(near_mm > 0 && far_mm > near_mm)) return fail("need 0 < near_mm < far_mm");
   if (!(ambiguity_margin_px >= 0)) return fail("ambiguity_margin_px must be >= 0");
+  if (!(surface_tol_mm > 0)) return fail("surface_tol_mm must be positive");
   return true;
 }
 
@@ -110,28 +111,18 @@ std::optional<Triangulation> TriangulatePixels(const Rig& rig, const std::vector
   return t;
 }
 
-ViewAssociation AssociateViews(const Rig& rig, int front_view,
-                               const std::vector<cv::Point2d>& front, int mirror_view,
-                               const std::vector<cv::Point2d>& mirror,
-                               const AssociationOptions& opt) {
+std::vector<std::vector<PairCandidate>> FindPairCandidates(
+    const Rig& rig, int front_view, const std::vector<cv::Point2d>& front, int mirror_view,
+    const std::vector<cv::Point2d>& mirror, const AssociationOptions& opt) {
   const int nf = static_cast<int>(front.size()), nm = static_cast<int>(mirror.size());
-  ViewAssociation out;
-  out.front_to_mirror.assign(nf, -1);
-  out.ambiguous.assign(nf, false);
+  std::vector<std::vector<PairCandidate>> out(nf);
   const MirrorPlane* plane =
       rig.views.at(mirror_view).plane ? &*rig.views.at(mirror_view).plane : nullptr;
-  // Candidate pairs: small reprojection error, plausible depth, on the camera's side of the
-  // mirror.
-  struct Cand {
-    double err = 0, z = 0;
-  };
-  std::vector<std::vector<std::optional<Cand>>> cand(nf, std::vector<std::optional<Cand>>(nm));
   std::vector<Ray3d> fr(nf), mr(nm);
   for (int i = 0; i < nf; ++i) fr[i] = PixelRay3d(rig, front_view, front[i]);
   for (int j = 0; j < nm; ++j) mr[j] = PixelRay3d(rig, mirror_view, mirror[j]);
   for (int i = 0; i < nf; ++i) {
     for (int j = 0; j < nm; ++j) {
-      // Cheap reject: the angle between the rays' closest points.
       auto X = TriangulateRays({fr[i], mr[j]});
       if (!X || X->z() < opt.near_mm || X->z() > opt.far_mm) continue;
       if (plane && plane->normal.dot(*X) - plane->d_mm > 0) continue;
@@ -141,34 +132,100 @@ ViewAssociation AssociateViews(const Rig& rig, int front_view,
       const double err = std::max(std::hypot(pf->x() - front[i].x, pf->y() - front[i].y),
                                   std::hypot(pm->x() - mirror[j].x, pm->y() - mirror[j].y));
       if (err > opt.epipolar_tol_px) continue;
-      cand[i][j] = Cand{err, X->z()};
+      out[i].push_back({j, err, *X});
     }
   }
-  std::vector<std::vector<double>> cost(nf, std::vector<double>(nm, internal::kNoEdge));
+  return out;
+}
+
+namespace {
+
+// Gated assignment of `cost` (unitless, 1 = leaving a row or a column unmatched) and, per
+// matched row, how much worse the best assignment without that pair is.
+struct Solved {
+  std::vector<int> match;
+  std::vector<double> margin;
+};
+Solved Solve(const std::vector<std::vector<double>>& cost) {
+  Solved s;
+  s.match = internal::SolveGatedAssignment(cost, 1.0);
+  s.margin = internal::AssignmentMargins(cost, 1.0, s.match);
+  return s;
+}
+
+}  // namespace
+
+ViewAssociation AssociateViews(const Rig& rig, int front_view,
+                               const std::vector<cv::Point2d>& front, int mirror_view,
+                               const std::vector<cv::Point2d>& mirror,
+                               const AssociationOptions& opt,
+                               const std::vector<std::optional<Eigen::Vector3d>>& expected_mm) {
+  const int nf = static_cast<int>(front.size()), nm = static_cast<int>(mirror.size());
+  ViewAssociation out;
+  out.front_to_mirror.assign(nf, -1);
+  out.ambiguous.assign(nf, false);
+  const double tol = opt.epipolar_tol_px, stol = opt.surface_tol_mm;
+  const auto found = FindPairCandidates(rig, front_view, front, mirror_view, mirror, opt);
+  // (A) By reprojection error alone: cost (err / tol)^2. A pair is ambiguous when another
+  // assignment (the marker with another dot, or the dot with another marker, and whatever that
+  // displaces in turn) is nearly as cheap without it: within the cost of an error
+  // `ambiguity_margin_px` larger than the pair's.
+  std::vector<std::vector<double>> cost_a(nf, std::vector<double>(nm, internal::kNoEdge));
+  std::vector<std::vector<double>> err(nf, std::vector<double>(nm, 0.0));
   for (int i = 0; i < nf; ++i)
-    for (int j = 0; j < nm; ++j)
-      if (cand[i][j]) cost[i][j] = cand[i][j]->err * cand[i][j]->err;
-  // Leaving a marker unmatched costs as much as a pair at the gate.
-  const double tol2 = opt.epipolar_tol_px * opt.epipolar_tol_px;
-  const std::vector<int> match = internal::SolveGatedAssignment(cost, tol2);
-  std::vector<bool> used(nm, false);
+    for (const PairCandidate& c : found[i]) {
+      cost_a[i][c.mirror] = (c.err_px / tol) * (c.err_px / tol);
+      err[i][c.mirror] = c.err_px;
+    }
+  const Solved a = Solve(cost_a);
   for (int i = 0; i < nf; ++i) {
-    const int j = match[i];
+    const int j = a.match[i];
     if (j < 0) continue;
+    const double e = err[i][j];
+    const double margin =
+        ((e + opt.ambiguity_margin_px) * (e + opt.ambiguity_margin_px) - e * e) / (tol * tol);
     out.front_to_mirror[i] = j;
-    used[j] = true;
+    out.ambiguous[i] = a.margin[i] < margin;
   }
-  // Ambiguity: a different partner (for the row or the column) within the margin.
-  for (int i = 0; i < nf; ++i) {
-    const int j = match[i];
-    if (j < 0) continue;
-    const double e = cand[i][j]->err;
-    for (int k = 0; k < nm; ++k)
-      if (k != j && cand[i][k] && cand[i][k]->err < e + opt.ambiguity_margin_px)
-        out.ambiguous[i] = true;
-    for (int r = 0; r < nf; ++r)
-      if (r != i && cand[r][j] && cand[r][j]->err < e + opt.ambiguity_margin_px) out.ambiguous[i] = true;
+  // (B) Where the marker's 3D position is expected (the surface its neighbours describe), the
+  // ambiguous pairs are settled by depth: the cost adds (distance from the expected point /
+  // surface_tol)^2, and a pair is taken when that assignment prefers it by a clear margin (a
+  // rival some 7 mm farther from the surface at the default tolerance). A pair (A) is sure of
+  // is kept, but flagged if (B) prefers another dot for it.
+  if (static_cast<int>(expected_mm.size()) == nf) {
+    std::vector<std::vector<double>> cost_b = cost_a;
+    for (int i = 0; i < nf; ++i) {
+      if (!expected_mm[i]) continue;
+      for (const PairCandidate& c : found[i]) {
+        const double dist = (c.point_mm - *expected_mm[i]).norm() / stol;
+        cost_b[i][c.mirror] += dist * dist;
+      }
+    }
+    const Solved b = Solve(cost_b);
+    constexpr double kDepthMargin = 0.5;
+    std::vector<int> owner(nm, -1);
+    for (int i = 0; i < nf; ++i)
+      if (out.front_to_mirror[i] >= 0 && !out.ambiguous[i]) owner[out.front_to_mirror[i]] = i;
+    for (int i = 0; i < nf; ++i) {
+      const int jb = b.match[i];
+      if (out.front_to_mirror[i] >= 0 && !out.ambiguous[i]) {
+        if (jb >= 0 && jb != out.front_to_mirror[i]) out.ambiguous[i] = true;
+        continue;
+      }
+      if (!expected_mm[i] || jb < 0 || b.margin[i] < kDepthMargin || owner[jb] >= 0) continue;
+      out.front_to_mirror[i] = jb;
+      out.ambiguous[i] = false;
+      owner[jb] = i;
+    }
+    // A dot claimed by a settled pair is not also another marker's ambiguous guess.
+    for (int i = 0; i < nf; ++i) {
+      const int j = out.front_to_mirror[i];
+      if (j >= 0 && out.ambiguous[i] && owner[j] >= 0 && owner[j] != i) out.front_to_mirror[i] = -1;
+    }
   }
+  std::vector<bool> used(nm, false);
+  for (int i = 0; i < nf; ++i)
+    if (out.front_to_mirror[i] >= 0) used[out.front_to_mirror[i]] = true;
   for (int j = 0; j < nm; ++j)
     if (!used[j]) out.unmatched_mirror.push_back(j);
   return out;

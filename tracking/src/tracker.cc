@@ -8,6 +8,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "assignment.h"
+#include "surface_prior.h"
 #include "mirrorcap/common/errors.h"
 
 namespace mirrorcap {
@@ -87,6 +88,10 @@ struct TrackState {
   double last_area = 0;
   bool last_partial = false;
   bool editable = true;
+  bool doubt = false;      // rig, mirror view: the pairing with the front marker had a rival
+                           // nearly as good; observations stay "ambiguous" until a frame
+                           // shows no unexplained rival (ReviewDoubts)
+  bool doubt_flagged = false;  // this frame's "ambiguous" comes from `doubt` alone
 };
 
 double Dist(cv::Point2d a, cv::Point2d b) { return std::hypot(a.x - b.x, a.y - b.y); }
@@ -169,6 +174,11 @@ struct Tracker::Impl {
     s.active = true;
     s.known = true;
     s.status = status;
+    s.doubt_flagged = false;
+    if (s.doubt && (status == TrackStatus::kTracked || status == TrackStatus::kPartial)) {
+      s.status = TrackStatus::kAmbiguous;
+      s.doubt_flagged = true;
+    }
     s.misses = 0;
     if (d) {
       if (s.ref_area <= 0 && !d->partial) s.ref_area = d->area_px;
@@ -275,31 +285,84 @@ struct Tracker::Impl {
 
   // A marker entering a view is paired along an epipolar curve, and a dot of another
   // (unlabelled, or hidden elsewhere) marker can lie on that curve when the right one is
-  // hidden. Such a wrong pair triangulates off the face: behind or in front of the surface the
-  // marker's neighbours describe. True when the candidate point's depth is within
-  // entering_depth_tol_mm of the distance-weighted depth of the nearest markers triangulated
-  // this frame (front-image neighbours); also true when fewer than two neighbours are known.
-  bool DepthAgreesWithNeighbours(int m, const Eigen::Vector3d& Xc, cv::Point2d front_px,
-                                 int frame) const {
-    std::vector<std::pair<double, double>> near;  // (image distance, depth)
-    for (int j = 0; j < NumMarkers(); ++j) {
-      if (j == m || X_frame[j] != frame || !X[j] || !st[front][j].active) continue;
-      near.emplace_back(Dist(st[front][j].pos, front_px), X[j]->z());
+  // hidden. Such a wrong pair triangulates off the face. The surface this frame's triangulated
+  // markers describe, keyed by their pixels in `key_view`:
+  internal::SurfacePrior FramePrior(int key_view, int frame) const {
+    std::vector<internal::SurfaceSample> samples;
+    for (int m = 0; m < NumMarkers(); ++m)
+      if (X[m] && X_frame[m] == frame && st[key_view][m].active &&
+          IsObserved(st[key_view][m].status))
+        samples.push_back({m, st[key_view][m].pos, *X[m]});
+    return internal::SurfacePrior(std::move(samples));
+  }
+  // Where marker `m`, seen at `px` in `key_view`, is expected in 3D: its own position when it
+  // was triangulated this frame, else the surface's.
+  std::optional<Eigen::Vector3d> ExpectedAt(const internal::SurfacePrior& prior, int key_view,
+                                            int m, cv::Point2d px, int frame) const {
+    if (X[m] && X_frame[m] == frame) return X[m];
+    return Expected(prior, PixelRay3d(*rig, rig_view[key_view], px), px, m,
+                    opt.entering_depth_tol_mm);
+  }
+
+  // The neutral frame's front/mirror pairs, per layout view (empty for the front). Dots near
+  // one epipolar curve cannot be told apart by a pair's reprojection error alone, so the pairs
+  // that are unambiguous by it describe the face's surface, and the association is repeated
+  // weighing each pair's distance from the surface its neighbours predict as well (a wrong
+  // pair lies 10-60 mm in front of or behind the face; the prediction is good to a few mm):
+  // twice, so that the pairs settled in the first round help their neighbours in the second.
+  std::vector<ViewAssociation> AssociateNeutral(const std::vector<std::vector<Detection>>& dets,
+                                                const std::vector<cv::Point2d>& fp) const {
+    std::vector<ViewAssociation> out(NumViews());
+    if (!rig) return out;
+    const int nf = static_cast<int>(fp.size());
+    std::vector<std::vector<cv::Point2d>> mp(NumViews());
+    for (int v = 0; v < NumViews(); ++v)
+      for (const Detection& d : dets[v]) mp[v].emplace_back(d.u_px, d.v_px);
+    std::vector<std::optional<Eigen::Vector3d>> expected;
+    for (int round = 0; round < 3; ++round) {
+      for (int v = 0; v < NumViews(); ++v)
+        if (v != front)
+          out[v] = AssociateViews(*rig, rig_view[front], fp, rig_view[v], mp[v],
+                                  opt.association, expected);
+      if (round == 2) break;
+      std::vector<internal::SurfaceSample> samples;
+      for (int i = 0; i < nf; ++i) {
+        std::vector<int> views{rig_view[front]};
+        std::vector<cv::Point2d> px{fp[i]};
+        for (int v = 0; v < NumViews(); ++v) {
+          if (v == front || out[v].front_to_mirror[i] < 0 || out[v].ambiguous[i]) continue;
+          views.push_back(rig_view[v]);
+          px.push_back(mp[v][out[v].front_to_mirror[i]]);
+        }
+        if (views.size() < 2) continue;
+        auto t = TriangulatePixels(*rig, views, px);
+        if (t && t->max_error_px <= opt.association.epipolar_tol_px)
+          samples.push_back({i, fp[i], t->point_mm});
+      }
+      const internal::SurfacePrior prior(std::move(samples));
+      expected.assign(nf, std::nullopt);
+      for (int i = 0; i < nf; ++i)
+        expected[i] = Expected(prior, PixelRay3d(*rig, rig_view[front], fp[i]), fp[i], i,
+                               opt.association.surface_tol_mm);
     }
-    if (near.size() < 2) return true;
-    std::sort(near.begin(), near.end());
-    near.resize(std::min<size_t>(near.size(), 4));
-    double w = 0, z = 0;
-    for (const auto& [d, zz] : near) {
-      const double wi = 1.0 / std::max(d, 1.0);
-      w += wi;
-      z += wi * zz;
-    }
-    return std::abs(Xc.z() - z / w) <= opt.entering_depth_tol_mm;
+    return out;
+  }
+
+  // The prior's prediction, if its neighbours fit their plane well enough to trust it at
+  // `tol_mm` (a strongly curved patch predicts nothing rather than something wrong).
+  static std::optional<Eigen::Vector3d> Expected(const internal::SurfacePrior& prior,
+                                                 const Ray3d& ray, cv::Point2d key_px,
+                                                 int marker, double tol_mm) {
+    auto p = prior.Predict(ray, key_px, marker);
+    if (!p || p->fit_rms_mm > 0.5 * tol_mm) return std::nullopt;
+    return p->point_mm;
   }
 
   FrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
                        Tracks2D* tracks);
+  // Clears the doubt of mirror pairings whose epipolar curve holds no rival this frame (every
+  // other dot near it belongs to a settled pair of another marker).
+  void ReviewDoubts(const std::vector<std::vector<Detection>>& dets, int frame);
 };
 
 Tracker::Tracker(const ViewLayout& layout, const Rig* rig, const TrackerOptions& options)
@@ -345,6 +408,7 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
     fp.emplace_back(fd[i].u_px, fd[i].v_px);
   }
   std::vector<bool> assoc(nf, false);
+  const std::vector<ViewAssociation> pairs = I.AssociateNeutral(dets, fp);
   for (int v = 0; v < I.NumViews(); ++v) {
     if (v == I.front) continue;
     const auto& md = dets[v];
@@ -352,8 +416,7 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
     for (const Detection& d : md) mp.emplace_back(d.u_px, d.v_px);
     std::vector<int> unmatched;
     if (I.rig) {
-      ViewAssociation a =
-          AssociateViews(*I.rig, I.rig_view[I.front], fp, I.rig_view[v], mp, I.opt.association);
+      const ViewAssociation& a = pairs[v];
       for (int i = 0; i < nf; ++i) {
         TrackState& s = I.st[v][i];
         s.exists = true;  // with a rig every marker may appear in every view
@@ -366,6 +429,7 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
         TrackStatus status = md[j].partial ? TrackStatus::kPartial : TrackStatus::kTracked;
         if (a.ambiguous[i]) {
           status = TrackStatus::kAmbiguous;
+          s.doubt = true;
           ++rep.ambiguous_pairs;
         }
         I.Observe(s, mp[j], &md[j], status);
@@ -447,6 +511,8 @@ void Tracker::Seed(const cv::Mat& frame, const Tracks2D& tracks, int frame_index
       s.pos = {o->u_px, o->v_px};
       s.active = HasPosition(o->status);
       s.known = true;
+      // A stored ambiguous mirror row may be an unsettled pairing: keep doubting it.
+      s.doubt = I.rig && v != I.front && o->status == TrackStatus::kAmbiguous;
       const Observation* p = tracks.Find(frame_index - direction, vn, markers[m]);
       // Velocity only from a trusted neighbour (a jumped one would carry the jump along).
       if (s.active && p && (IsObserved(p->status) || p->status == TrackStatus::kInterpolated)) {
@@ -711,7 +777,10 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
                                   v != front && IsObserved(st[front][m].status)) ||
                                  (v == front && X_frame[m] == frame));  // from >= 2 mirrors
       std::optional<cv::Point2d> target = fresh ? ProjectMarker(v, m) : std::nullopt;
-      double radius = opt.reacquire_rig_px;
+      // A position triangulated this frame projects to within a pixel; an older one moved
+      // along the front ray may be a few pixels off.
+      double radius = X_frame[m] == frame ? std::min(2.0, opt.reacquire_rig_px)
+                                          : opt.reacquire_rig_px;
       TrackStatus status = TrackStatus::kTracked;
       if (!target) {
         if (rig) continue;
@@ -737,11 +806,14 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
                                    {st[front][m].pos, {D[best].u_px, D[best].v_px}});
         if (!t || t->max_error_px > opt.consistency_tol_px) continue;
+        // The dot of a neighbour near the projection lies off the marker's own depth.
+        if ((t->point_mm - *X[m]).norm() > 0.5 * opt.entering_depth_tol_mm) continue;
       }
       if (count > 1) status = TrackStatus::kAmbiguous;
       if (D[best].partial && status == TrackStatus::kTracked) status = TrackStatus::kPartial;
       taken[v][best] = true;
       s.active = false;  // no velocity across the gap
+      s.doubt = false;   // found where the trusted 3D position says
       Observe(s, {D[best].u_px, D[best].v_px}, &D[best], status);
       s.ref_area = s.ref_area > 0 ? s.ref_area : D[best].area_px;
     }
@@ -761,10 +833,14 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
       // Every front marker competes for the free detections, so one that is already tracked
       // here but sits on the same curve makes the pair ambiguous instead of silently wrong.
       std::vector<cv::Point2d> all_fp = fp;
+      std::vector<int> all_m = fm;
       for (int m = 0; m < NumMarkers(); ++m) {
         const TrackState& f = st[front][m];
         if (std::find(fm.begin(), fm.end(), m) != fm.end()) continue;
-        if (f.active && IsObserved(f.status) && st[v][m].active) all_fp.push_back(f.pos);
+        if (f.active && IsObserved(f.status) && st[v][m].active) {
+          all_fp.push_back(f.pos);
+          all_m.push_back(m);
+        }
       }
       for (int j = 0; j < nd; ++j)
         if (!taken[v][j] && Inside(v, {D[j].u_px, D[j].v_px})) {
@@ -776,17 +852,25 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         // detection sits on the curve within half the tolerance.
         AssociationOptions strict = opt.association;
         strict.epipolar_tol_px *= 0.5;
-        ViewAssociation a = AssociateViews(*rig, rig_view[front], all_fp, rig_view[v], dp, strict);
+        strict.surface_tol_mm = opt.entering_depth_tol_mm;
+        const internal::SurfacePrior prior = FramePrior(front, frame);
+        std::vector<std::optional<Eigen::Vector3d>> expected;
+        for (size_t i = 0; i < all_fp.size(); ++i)
+          expected.push_back(ExpectedAt(prior, front, all_m[i], all_fp[i], frame));
+        ViewAssociation a =
+            AssociateViews(*rig, rig_view[front], all_fp, rig_view[v], dp, strict, expected);
         for (size_t i = 0; i < fm.size(); ++i) {
           const int k = a.front_to_mirror[i];
-          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]]) continue;
+          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]] || !expected[i]) continue;
           const Detection& d = D[dj[k]];
           auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
                                      {fp[i], {d.u_px, d.v_px}});
-          if (!t || !DepthAgreesWithNeighbours(fm[i], t->point_mm, fp[i], frame)) continue;
+          // Only on the face: a pair the surface cannot vouch for waits for the operator.
+          if (!t || (t->point_mm - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
           taken[v][dj[k]] = true;
           TrackState& s = st[v][fm[i]];
           s.active = false;
+          s.doubt = false;
           Observe(s, {d.u_px, d.v_px}, &d, d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
           if (s.ref_area <= 0) s.ref_area = d.area_px;
         }
@@ -811,10 +895,13 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         }
         if (mm.empty()) continue;
         std::vector<cv::Point2d> all_mp = mp;
+        std::vector<int> all_m = mm;
         for (int m = 0; m < NumMarkers(); ++m) {
           if (std::find(mm.begin(), mm.end(), m) != mm.end()) continue;
-          if (st[w][m].active && IsObserved(st[w][m].status) && st[front][m].active)
+          if (st[w][m].active && IsObserved(st[w][m].status) && st[front][m].active) {
             all_mp.push_back(st[w][m].pos);
+            all_m.push_back(m);
+          }
         }
         for (int j = 0; j < nd; ++j)
           if (!taken[v][j] && Inside(v, {D[j].u_px, D[j].v_px})) {
@@ -824,18 +911,24 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         if (dp.empty()) continue;
         AssociationOptions strict = opt.association;
         strict.epipolar_tol_px *= 0.5;
-        ViewAssociation a = AssociateViews(*rig, rig_view[w], all_mp, rig_view[front], dp, strict);
+        strict.surface_tol_mm = opt.entering_depth_tol_mm;
+        const internal::SurfacePrior prior = FramePrior(w, frame);
+        std::vector<std::optional<Eigen::Vector3d>> expected;
+        for (size_t i = 0; i < all_mp.size(); ++i)
+          expected.push_back(ExpectedAt(prior, w, all_m[i], all_mp[i], frame));
+        ViewAssociation a =
+            AssociateViews(*rig, rig_view[w], all_mp, rig_view[front], dp, strict, expected);
         for (size_t i = 0; i < mm.size(); ++i) {
           const int k = a.front_to_mirror[i];
-          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]]) continue;
+          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]] || !expected[i]) continue;
           const Detection& d = D[dj[k]];
           auto t = TriangulatePixels(*rig, {rig_view[w], rig_view[front]},
                                      {mp[i], {d.u_px, d.v_px}});
-          if (!t || !DepthAgreesWithNeighbours(mm[i], t->point_mm, {d.u_px, d.v_px}, frame))
-            continue;
+          if (!t || (t->point_mm - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
           taken[v][dj[k]] = true;
           TrackState& s = st[front][mm[i]];
           s.active = false;
+          s.doubt = false;
           Observe(s, {d.u_px, d.v_px}, &d,
                   d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
           if (s.ref_area <= 0) s.ref_area = d.area_px;
@@ -845,10 +938,73 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
     for (int j = 0; j < nd; ++j)
       if (!taken[v][j]) ++rep.unassigned_detections;
   }
+  ReviewDoubts(dets, frame);
   for (int v = 0; v < NumViews(); ++v)
     for (int m = 0; m < NumMarkers(); ++m)
       if (st[v][m].exists && wrote[v][m] != 2) Write(tracks, frame, v, m, &rep);
   return rep;
+}
+
+void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets, int frame) {
+  if (!rig) return;
+  // The surface this frame's settled markers describe (triangulated by CrossViewCheck).
+  std::vector<internal::SurfaceSample> samples;
+  for (int m = 0; m < NumMarkers(); ++m)
+    if (X[m] && X_frame[m] == frame && st[front][m].active && IsObserved(st[front][m].status))
+      samples.push_back({m, st[front][m].pos, *X[m]});
+  const internal::SurfacePrior prior(std::move(samples));
+  const double stol = opt.association.surface_tol_mm;
+  for (int v = 0; v < NumViews(); ++v) {
+    if (v == front) continue;
+    const auto& D = dets[v];
+    std::vector<cv::Point2d> dp;
+    for (const Detection& d : D) dp.emplace_back(d.u_px, d.v_px);
+    // Which marker holds each detection, and whether that pairing is settled.
+    std::vector<int> owner(D.size(), -1);
+    for (int m = 0; m < NumMarkers(); ++m) {
+      const TrackState& s = st[v][m];
+      if (!s.exists || !s.active) continue;
+      for (size_t j = 0; j < D.size(); ++j)
+        if (Dist(dp[j], s.pos) < 1e-6) owner[j] = m;
+    }
+    auto settled = [&](int m) {
+      return m >= 0 && !st[v][m].doubt && IsObserved(st[v][m].status) &&
+             st[front][m].active && IsObserved(st[front][m].status);
+    };
+    for (int m = 0; m < NumMarkers(); ++m) {
+      TrackState& s = st[v][m];
+      const TrackState& f = st[front][m];
+      if (!s.exists || !s.doubt || !s.active || !s.editable) continue;
+      if (!f.active || !IsObserved(f.status)) continue;
+      const auto cands = FindPairCandidates(*rig, rig_view[front], {f.pos}, rig_view[v], dp,
+                                            opt.association)[0];
+      const PairCandidate* mine = nullptr;
+      for (const PairCandidate& c : cands)
+        if (owner[c.mirror] == m) mine = &c;
+      if (!mine) continue;
+      // With a surface to compare with, the pairing must lie on it and every unexplained
+      // rival clearly off it; without one, there must be no unexplained rival at all.
+      const auto expected = Expected(prior, PixelRay3d(*rig, rig_view[front], f.pos), f.pos, m,
+                                     stol);
+      const double mine_mm = expected ? (mine->point_mm - *expected).norm() : 0.0;
+      // Without a surface, a lone pair is no proof: a dot the front does not see (the right
+      // partner hidden in this mirror) can sit on the curve alone.
+      bool doubt = !expected || mine_mm > stol;
+      for (const PairCandidate& c : cands) {
+        if (&c == mine || settled(owner[c.mirror])) continue;
+        if (c.err_px >= mine->err_px + opt.association.ambiguity_margin_px && !expected) continue;
+        if (expected && (c.point_mm - *expected).norm() > std::max(stol, mine_mm + 0.7 * stol))
+          continue;
+        doubt = true;
+      }
+      if (doubt) continue;
+      s.doubt = false;
+      if (s.doubt_flagged) {
+        s.status = s.last_partial ? TrackStatus::kPartial : TrackStatus::kTracked;
+        s.doubt_flagged = false;
+      }
+    }
+  }
 }
 
 namespace {

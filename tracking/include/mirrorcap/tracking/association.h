@@ -57,8 +57,24 @@ struct AssociationOptions {
   double far_mm = 3000;           // farthest plausible marker depth, mm
   double ambiguity_margin_px = 0.5;  // a second candidate whose reprojection error is within
                                      // this of the chosen one makes the pair ambiguous, px
+  double surface_tol_mm = 10;     // with an expected position (the surface the neighbouring
+                                  // markers describe): pairs whose point lies farther than this
+                                  // from it are not candidates, mm
   bool Check(std::string* why) const;
 };
+
+// A possible partner of a front pixel in a mirror view.
+struct PairCandidate {
+  int mirror = -1;                                   // index into the mirror pixels
+  double err_px = 0;                                 // larger of the two reprojection errors
+  Eigen::Vector3d point_mm = Eigen::Vector3d::Zero();  // the pair's triangulated point
+};
+
+// Per front pixel, every mirror pixel within the epipolar tolerance whose pair triangulates at
+// a plausible depth on the camera's side of the mirror.
+std::vector<std::vector<PairCandidate>> FindPairCandidates(
+    const Rig& rig, int front_view, const std::vector<cv::Point2d>& front, int mirror_view,
+    const std::vector<cv::Point2d>& mirror, const AssociationOptions& options);
 
 // Result of associating one mirror view with the front view.
 struct ViewAssociation {
@@ -68,9 +84,14 @@ struct ViewAssociation {
 };
 
 // Pairs `front` pixels (view `front_view`) with `mirror` pixels (view `mirror_view`).
+// `expected_mm`, if not empty, holds per front pixel where its marker is expected in 3D (or
+// nullopt): candidates must then lie within surface_tol_mm of it, and the cost and the
+// ambiguity test weigh the distance to it as well as the reprojection error, so that two
+// detections on one epipolar curve are told apart by depth.
 ViewAssociation AssociateViews(const Rig& rig, int front_view,
                                const std::vector<cv::Point2d>& front, int mirror_view,
                                const std::vector<cv::Point2d>& mirror,
-                               const AssociationOptions& options);
+                               const AssociationOptions& options,
+                               const std::vector<std::optional<Eigen::Vector3d>>& expected_mm = {});
 
 }  // namespace mirrorcap

@@ -30,14 +30,14 @@ struct DetectorOptions {
   HsvRange color;               // marker colour (default: green)
   double min_area_px = 3;       // smallest blob core, px^2
   double max_area_px = 4000;    // largest blob core, px^2
-  double min_roundness = 0.2;   // minor / major axis of the blob's moment ellipse (grazing
+  double min_roundness = 0.12;  // minor / major axis of the blob's moment ellipse (grazing
                                 // mirror views flatten dots a lot), unitless
   double min_fill = 0.45;       // core area / moment-ellipse area, unitless (1 = solid ellipse)
   int scan_step_px = 0;         // coarse scan stride, px: 1 every pixel, 2 every other; 0 = auto
                                 // (full resolution on the first frame, then 2 if every dot's
                                 // core is at least 20 px^2)
   int border_margin_px = 1;     // blobs within this of a view's border are partial, px
-  double trusted_roundness = 0.3;  // flatter blobs (grazing views, a dot half behind the
+  double trusted_roundness = 0.12; // flatter blobs (grazing views, a dot half behind the
                                    // face's edge) are detected but marked partial, unitless
   CentroidMethod centroid = CentroidMethod::kCoverage;
 

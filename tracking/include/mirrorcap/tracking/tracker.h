@@ -62,7 +62,7 @@ struct TrackerOptions {
                                     // has moved suddenly: the frame's rows there are flagged
                                     // jumped and the pass stops, unitless (> 1: never)
   int sudden_min_tracks = 6;        // the sudden-motion test needs this many tracks in a view
-  double entering_depth_tol_mm = 15;// rig: a marker entering a view is paired only if the
+  double entering_depth_tol_mm = 10;// rig: a marker entering a view is paired only if the
                                     // pair's depth is within this of its neighbours', mm
 
   bool Check(std::string* why) const;
