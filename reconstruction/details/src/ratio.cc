@@ -57,8 +57,13 @@ bool RefineOptions::Check(std::string* why) const {
   if (!(base_uncertainty_px >= 0)) return Fail(why, "refine.base_uncertainty_px must be >= 0");
   if (!(max_false_ratio > 0)) return Fail(why, "refine.max_false_ratio must be > 0");
   if (!(fill_sigma_px > 0)) return Fail(why, "refine.fill_sigma_px must be > 0");
+  if (!(residual_sigma_px > 0)) return Fail(why, "refine.residual_sigma_px must be > 0");
+  if (!(residual_highpass_px > 0)) return Fail(why, "refine.residual_highpass_px must be > 0");
+  if (!(edge_floor > 0)) return Fail(why, "refine.edge_floor must be > 0");
   if (!(prior_weight >= 0)) return Fail(why, "refine.prior_weight must be >= 0");
   if (!(robust_px > 0)) return Fail(why, "refine.robust_px must be > 0");
+  if (!(evidence_sigma_px >= 0)) return Fail(why, "refine.evidence_sigma_px must be >= 0");
+  if (!(evidence_noise > 0)) return Fail(why, "refine.evidence_noise must be > 0");
   if (flow_scale != 1 && flow_scale != 2) return Fail(why, "refine.flow_scale must be 1 or 2");
   return true;
 }
@@ -210,10 +215,24 @@ void ApplyFill(const FillStencil& st, cv::Mat& img) {
 }
 
 cv::Mat DiscMask(cv::Size size, const std::vector<cv::Point2d>& centres, double radius_px, cv::Point offset = {}) {
+  // Pixels whose centre lies within radius_px of a marker centre (sub-pixel centres, no
+  // rounding of the radius: every extra ring of a disc is skin whose ratio is replaced).
   cv::Mat holes = cv::Mat::zeros(size, CV_8U);
-  const int r = static_cast<int>(std::ceil(radius_px));
-  for (const auto& c : centres)
-    cv::circle(holes, cv::Point(cvRound(c.x) - offset.x, cvRound(c.y) - offset.y), r, 255, -1);
+  const double r2 = radius_px * radius_px;
+  for (const auto& c : centres) {
+    const double cx = c.x - offset.x, cy = c.y - offset.y;
+    const int ya = std::max(0, static_cast<int>(std::ceil(cy - radius_px))),
+              yb = std::min(size.height - 1, static_cast<int>(std::floor(cy + radius_px)));
+    for (int y = ya; y <= yb; ++y) {
+      const double h2 = r2 - (y - cy) * (y - cy);
+      if (h2 < 0) continue;
+      const double h = std::sqrt(h2);
+      const int xa = std::max(0, static_cast<int>(std::ceil(cx - h))),
+                xb = std::min(size.width - 1, static_cast<int>(std::floor(cx + h)));
+      uchar* row = holes.ptr<uchar>(y);
+      for (int x = xa; x <= xb; ++x) row[x] = 255;
+    }
+  }
   return holes;
 }
 
@@ -252,6 +271,7 @@ cv::Mat CosineBlend(const cv::Mat& a, const cv::Mat& b, double t) {
 // mask's bounding box `roi`: per frame, only the roi is warped, divided, filled and smoothed.
 struct RatioExtractor::Impl {
   DetailOptions options;
+  RbfOptions rbf;        // options.rbf with the kernel the refinement asks for
   std::string context;
   cv::Size size;
   cv::Rect roi;          // bounding box of the mask (full-image px)
@@ -263,6 +283,9 @@ struct RatioExtractor::Impl {
   cv::Mat mask_roi;      // mask(roi), continuous
   cv::Mat den_roi;       // CV_32FC4 (B, G, R, L) of the neutral + guard, over roi
   cv::Mat conf_base;     // CV_32F neutral-only confidence over roi (gradient risk x mask)
+  cv::Mat risk;          // CV_32F |grad ln F_0| (max over channels, 3x3 max) over roi
+  cv::Mat risk_energy;   // CV_32F its local mean square (residual_sigma_px) + edge_floor^2
+  cv::Mat log_luma0;     // CV_32F ln of the neutral's luminance over roi
   FillStencil holes;     // neutral marker discs, roi layout
   cv::Mat holes_roi;     // CV_8U the discs over roi
   cv::Mat highpass0;     // CV_8U log-intensity high-pass of the neutral (flow input, flow scale)
@@ -275,7 +298,7 @@ struct RatioExtractor::Impl {
   RbfBasis basis;
   cv::Ptr<cv::DISOpticalFlow> flow;
   // Work buffers reused between frames (fresh large allocations cost page faults per frame).
-  cv::Mat frame_f, map, warped, dev, dev_s, conf, flow_up, grid, composed;
+  cv::Mat frame_f, map, warped, dev, dev_s, conf, flow_up, grid, composed, log_ratio;
 };
 
 namespace {
@@ -374,6 +397,8 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   Require(options.Check(&why), context, why);
   Require(!neutral_bgr.empty(), context, "the neutral frame is empty");
   m.options = options;
+  m.rbf = options.rbf;
+  if (options.refine.mode == RefineMode::kFlow && options.refine.smooth_kernel) m.rbf.kernel = RbfKernel::kMatern32;
   m.context = context;
   m.size = neutral_bgr.size();
   m.neutral_markers = neutral_markers;
@@ -385,7 +410,7 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   {
     std::vector<std::string> labels;
     for (const auto& [k, p] : neutral_markers) labels.push_back(k);
-    const RbfFitStatus st = m.basis.Factorize(pts, options.rbf, &labels);
+    const RbfFitStatus st = m.basis.Factorize(pts, m.rbf, &labels);
     Require(st.ok, context, "neutral frame: " + st.message);
     m.basis_labels = labels;
   }
@@ -437,7 +462,14 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
     }
   }
   const RefineOptions& ro = options.refine;
-  if (ro.confidence) {
+  if (ro.confidence && ro.measured_uncertainty) {
+    m.risk = GradLogMax(m.neutral(m.roi));
+    cv::GaussianBlur(m.risk.mul(m.risk), m.risk_energy, {0, 0}, ro.residual_sigma_px);
+    m.risk_energy += ro.edge_floor * ro.edge_floor;
+    cv::max(m.neutral_luma(m.roi), 1.0, m.log_luma0);
+    cv::log(m.log_luma0, m.log_luma0);
+    m.mask_roi.convertTo(m.conf_base, CV_32F, 1.0 / 255);
+  } else if (ro.confidence) {
     const cv::Mat risk = GradLogMax(m.neutral(m.roi));
     cv::Mat conf = 2.0 - risk * (ro.base_uncertainty_px / ro.max_false_ratio);
     cv::min(conf, 1.0, conf);
@@ -476,6 +508,26 @@ cv::Rect RatioExtractor::roi() const { return impl_->roi; }
 
 namespace {
 
+// The share of the local squared difference between the high-passes h0 and h1 (CV_32F, flow
+// scale) that the flow `flow` (h0(p) ~ h1(p + flow)) explains: (e0 - e1) / (e0 + noise^2) >= 0,
+// e0 and e1 the Gaussian (sigma) means of (h1 - h0)^2 without and with the flow applied.
+cv::Mat ExplainedShare(const cv::Mat& h0, const cv::Mat& h1, const cv::Mat& flow, double sigma, double noise) {
+  cv::Mat h1w, grid(flow.size(), CV_32FC2);
+  for (int y = 0; y < flow.rows; ++y) {
+    const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
+    cv::Vec2f* g = grid.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < flow.cols; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
+  }
+  cv::remap(h1, h1w, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  cv::Mat d0 = h1 - h0, d1 = h1w - h0, e0, e1;
+  cv::GaussianBlur(d0.mul(d0), e0, {0, 0}, sigma);
+  cv::GaussianBlur(d1.mul(d1), e1, {0, 0}, sigma);
+  cv::Mat gain;
+  cv::divide(e0 - e1, e0 + noise * noise, gain);
+  cv::max(gain, 0.0, gain);
+  return gain;
+}
+
 // The smoothed residual flow (neutral px, roi layout) between the high-passes, regularised so
 // it cannot bend to absorb a crease (see RefineOptions).
 // Returns the flow in m.flow_up (roi size) and its RMS inside the mask (px).
@@ -502,6 +554,15 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
     cv::min(q, 1.0, q);
     w0 = m.texture_w.mul(q.mul(q));
   }
+  cv::Mat h0, h1;
+  if (ro.evidence_sigma_px > 0) {
+    // Evidence: a raw vector counts only as far as it explains a photometric residual (see
+    // ExplainedShare). On bare skin and on a wrinkle the neutral has no counterpart for, no
+    // flow explains much, so the RBF warp stays as it is.
+    m.highpass0.convertTo(h0, CV_32F, 0.5 / 255.0);
+    hp1.convertTo(h1, CV_32F, 0.5 / 255.0);
+    w0 = w0.mul(ExplainedShare(h0, h1, raw, ro.evidence_sigma_px / sc, ro.evidence_noise));
+  }
   cv::Mat w = w0.clone();
   const double tau = ro.robust_px / sc;  // px: raw vectors this far off keep ~60 % weight
   const double sg = ro.smooth_sigma_px / sc;
@@ -520,6 +581,17 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
       cv::GaussianBlur(r[c].mul(w), num, {0, 0}, sg);
       cv::divide(num, den, f[c]);
     }
+  }
+  if (ro.validate_flow && ro.evidence_sigma_px > 0) {
+    // The smoothed field is kept only as far as it explains the residual where it is applied:
+    // the smoothing must not carry a feature's correction onto skin that does not want it.
+    cv::Mat sf;
+    cv::merge(f, sf);
+    cv::Mat g = ExplainedShare(h0, h1, sf, ro.evidence_sigma_px / sc, ro.evidence_noise);
+    cv::min(g * 2.0, 1.0, g);
+    cv::GaussianBlur(g, g, {0, 0}, ro.evidence_sigma_px / sc);
+    f[0] = f[0].mul(g);
+    f[1] = f[1].mul(g);
   }
   cv::Mat len;
   cv::magnitude(f[0], f[1], len);
@@ -562,7 +634,7 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   out.markers_used = static_cast<int>(labels.size());
   if (labels != m.basis_labels) {
     RbfBasis basis;
-    const RbfFitStatus st = basis.Factorize(from, m.options.rbf, &labels);
+    const RbfFitStatus st = basis.Factorize(from, m.rbf, &labels);
     if (!st.ok) {
       out.message = st.message;
       return out;
@@ -626,7 +698,44 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   cv::Mat conf;
   bool any_dropped = false;
   if (ro.confidence) {
-    m.conf_base.copyTo(m.conf);
+    if (ro.measured_uncertainty) {
+      // The misregistration left after the warp, estimated per pixel: the local residual of
+      // the log ratio's detail r (the log ratio minus its low-pass, so shading changes do not
+      // count) against what the neutral's edges would make of a shift d, r ~ grad ln F_0 . d:
+      // |d| ~ sqrt(G * r^2 / (G * |grad ln F_0|^2 + floor^2)). The false ratio a pixel risks is
+      // then |grad ln F_0| |d|: high only on an edge whose neighbourhood shows a residual, so
+      // well registered features are kept (a wrinkle on bare skin has no edge to blame).
+      const float* l0 = nullptr;
+      cv::Mat& lr = m.log_ratio;
+      lr.create(roi.size(), CV_32F);
+      for (int y = 0; y < roi.height; ++y) {
+        const float* w = warped.ptr<float>(y);
+        l0 = m.log_luma0.ptr<float>(y);
+        float* o = lr.ptr<float>(y);
+        for (int x = 0; x < roi.width; ++x) o[x] = std::max(LumaOf(w[3 * x], w[3 * x + 1], w[3 * x + 2]), 1.0f);
+      }
+      cv::log(lr, lr);
+      lr -= m.log_luma0;
+      cv::Mat low, e;
+      cv::GaussianBlur(lr, low, {0, 0}, ro.residual_highpass_px);
+      lr -= low;
+      cv::GaussianBlur(lr.mul(lr), e, {0, 0}, ro.residual_sigma_px);
+      m.conf.create(roi.size(), CV_32F);
+      const float inv = static_cast<float>(1.0 / ro.max_false_ratio);
+      for (int y = 0; y < roi.height; ++y) {
+        const float* ee = e.ptr<float>(y);
+        const float* rk = m.risk.ptr<float>(y);
+        const float* re = m.risk_energy.ptr<float>(y);
+        const float* cb = m.conf_base.ptr<float>(y);
+        float* c = m.conf.ptr<float>(y);
+        for (int x = 0; x < roi.width; ++x) {
+          const float fr = rk[x] * std::sqrt(ee[x] / re[x]);
+          c[x] = cb[x] * std::clamp(2.0f - fr * inv, 0.0f, 1.0f);
+        }
+      }
+    } else {
+      m.conf_base.copyTo(m.conf);
+    }
     conf = m.conf;
     const int W = roi.width, H = roi.height;
     for (int y = 0; y < H; ++y) {

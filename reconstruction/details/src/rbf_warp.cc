@@ -47,16 +47,27 @@ MIRRORCAP_INLINE float ExpNeg(float x) {
   return std::bit_cast<float>(std::bit_cast<int32_t>(p * scale) & keep);
 }
 
+// The kernel at t = r / scale: exp(-t) (the paper's, scale k) or the Matern 3/2 (1 + t) exp(-t)
+// (scale k / sqrt 3).
+template <int K>
+MIRRORCAP_INLINE float Phi(float t) {
+  if constexpr (K == 0) {
+    return ExpNeg(-t);
+  } else {
+    return (1.0f + t) * ExpNeg(-t);
+  }
+}
+
 // Kernel sums over all centres at m nodes of one row (node i at x[i], row offset dy2[j] =
-// (cy_j - y)^2 per centre): sx[i] = sum_j wx_j exp(-|p_i - c_j| / k), likewise sy.
+// (cy_j - y)^2 per centre): sx[i] = sum_j wx_j phi(|p_i - c_j|), likewise sy.
 // Vectorised across the nodes. On x86-64 with GCC an AVX2/FMA build (256-bit vectors) is
 // chosen at run time when the CPU has it.
-#define MIRRORCAP_KERNEL_ROW_SUMS_BODY                                                  \
+#define MIRRORCAP_KERNEL_ROW_SUMS_BODY(K)                                               \
   for (int i = 0; i < m; ++i) sx[i] = sy[i] = 0.0f;                                     \
   for (int j = 0; j < n; ++j) {                                                         \
     const float c = cx[j], d = dy2[j], a = wx[j], b = wy[j];                            \
     for (int i = 0; i < m; ++i) {                                                       \
-      const float e = ExpNeg(-std::sqrt((x[i] - c) * (x[i] - c) + d) * inv_k);          \
+      const float e = Phi<K>(std::sqrt((x[i] - c) * (x[i] - c) + d) * inv_k);           \
       sx[i] += a * e;                                                                   \
       sy[i] += b * e;                                                                   \
     }                                                                                   \
@@ -65,40 +76,59 @@ MIRRORCAP_INLINE float ExpNeg(float x) {
   const float* MIRRORCAP_RESTRICT x, int m, const float* cx, const float* dy2,          \
       const float* wx, const float* wy, int n, float inv_k, float* MIRRORCAP_RESTRICT sx, \
       float* MIRRORCAP_RESTRICT sy
-#define MIRRORCAP_KERNEL_ROW_BODY \
-  for (int i = 0; i < m; ++i) out[i] = ExpNeg(-std::sqrt(dx2[i] + d) * inv_k);
+#define MIRRORCAP_KERNEL_ROW_SUMS_PASS x, m, cx, dy2, wx, wy, n, inv_k, sx, sy
+#define MIRRORCAP_KERNEL_ROW_BODY(K) \
+  for (int i = 0; i < m; ++i) out[i] = Phi<K>(std::sqrt(dx2[i] + d) * inv_k);
 #define MIRRORCAP_KERNEL_ROW_ARGS \
   const float* MIRRORCAP_RESTRICT dx2, int m, float d, float inv_k, float* MIRRORCAP_RESTRICT out
+#define MIRRORCAP_KERNEL_ROW_PASS dx2, m, d, inv_k, out
 
-void KernelRowSumsBase(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY }
-void KernelRowBase(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY }
+template <int K>
+void KernelRowSumsBase(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY(K) }
+template <int K>
+void KernelRowBase(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY(K) }
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
 #define MIRRORCAP_AVX2 __attribute__((target("avx2,fma,prefer-vector-width=256")))
-MIRRORCAP_AVX2 void KernelRowSumsAvx2(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY }
-MIRRORCAP_AVX2 void KernelRowAvx2(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY }
+template <int K>
+MIRRORCAP_AVX2 void KernelRowSumsAvx2(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY(K) }
+template <int K>
+MIRRORCAP_AVX2 void KernelRowAvx2(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY(K) }
 bool HasAvx2() {
   static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return has;
 }
-void KernelRowSums(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) {
+void KernelRowSums(int kernel, MIRRORCAP_KERNEL_ROW_SUMS_ARGS) {
   if (HasAvx2()) {
-    KernelRowSumsAvx2(x, m, cx, dy2, wx, wy, n, inv_k, sx, sy);
+    kernel ? KernelRowSumsAvx2<1>(MIRRORCAP_KERNEL_ROW_SUMS_PASS) : KernelRowSumsAvx2<0>(MIRRORCAP_KERNEL_ROW_SUMS_PASS);
   } else {
-    KernelRowSumsBase(x, m, cx, dy2, wx, wy, n, inv_k, sx, sy);
+    kernel ? KernelRowSumsBase<1>(MIRRORCAP_KERNEL_ROW_SUMS_PASS) : KernelRowSumsBase<0>(MIRRORCAP_KERNEL_ROW_SUMS_PASS);
   }
 }
-void KernelRow(MIRRORCAP_KERNEL_ROW_ARGS) {
+void KernelRow(int kernel, MIRRORCAP_KERNEL_ROW_ARGS) {
   if (HasAvx2()) {
-    KernelRowAvx2(dx2, m, d, inv_k, out);
+    kernel ? KernelRowAvx2<1>(MIRRORCAP_KERNEL_ROW_PASS) : KernelRowAvx2<0>(MIRRORCAP_KERNEL_ROW_PASS);
   } else {
-    KernelRowBase(dx2, m, d, inv_k, out);
+    kernel ? KernelRowBase<1>(MIRRORCAP_KERNEL_ROW_PASS) : KernelRowBase<0>(MIRRORCAP_KERNEL_ROW_PASS);
   }
 }
 #else
-void KernelRowSums(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { KernelRowSumsBase(x, m, cx, dy2, wx, wy, n, inv_k, sx, sy); }
-void KernelRow(MIRRORCAP_KERNEL_ROW_ARGS) { KernelRowBase(dx2, m, d, inv_k, out); }
+void KernelRowSums(int kernel, MIRRORCAP_KERNEL_ROW_SUMS_ARGS) {
+  kernel ? KernelRowSumsBase<1>(MIRRORCAP_KERNEL_ROW_SUMS_PASS) : KernelRowSumsBase<0>(MIRRORCAP_KERNEL_ROW_SUMS_PASS);
+}
+void KernelRow(int kernel, MIRRORCAP_KERNEL_ROW_ARGS) {
+  kernel ? KernelRowBase<1>(MIRRORCAP_KERNEL_ROW_PASS) : KernelRowBase<0>(MIRRORCAP_KERNEL_ROW_PASS);
+}
 #endif
+
+// Kernel scale in px: phi(r) = Phi(r / scale).
+double KernelScale(RbfKernel kernel, double k_px) {
+  return kernel == RbfKernel::kMatern32 ? k_px / std::sqrt(3.0) : k_px;
+}
+
+double PhiD(RbfKernel kernel, double t) {
+  return kernel == RbfKernel::kMatern32 ? (1.0 + t) * std::exp(-t) : std::exp(-t);
+}
 
 }  // namespace
 
@@ -111,11 +141,12 @@ bool RbfOptions::Check(std::string* why) const {
   if (!(min_separation_px >= 0)) return fail("min_separation_px must be >= 0");
   if (!(max_condition > 1)) return fail("max_condition must be > 1");
   if (grid_step_px < 1 || grid_step_px > 64) return fail("grid_step_px must be in [1, 64]");
+  if (kernel != RbfKernel::kExp && kernel != RbfKernel::kMatern32) return fail("unknown RBF kernel");
   return true;
 }
 
 // The saddle-point system [Phi P; P^T 0] [c; a] = [u; 0] is solved through its Schur complement:
-// Phi (the exponential kernel matrix) is strictly positive definite for distinct centres, so a
+// Phi (the kernel matrix, exponential or Matern 3/2) is strictly positive definite for distinct centres, so a
 // Cholesky factorisation of Phi is stable, and S = P^T Phi^-1 P is a 3x3 SPD matrix unless the
 // centres are collinear. The polynomial part uses centred, scaled coordinates so S stays well
 // scaled at any image size.
@@ -177,11 +208,11 @@ RbfFitStatus RbfBasis::Factorize(const std::vector<cv::Point2d>& centres,
     }
   }
   Eigen::MatrixXd phi(n, n);
-  const double inv_k = 1.0 / options.k_px;
+  const double inv_k = 1.0 / KernelScale(options.kernel, options.k_px);
   for (int i = 0; i < n; ++i) {
     phi(i, i) = 1.0;
     for (int j = i + 1; j < n; ++j) {
-      phi(i, j) = phi(j, i) = std::exp(-cv::norm(centres[i] - centres[j]) * inv_k);
+      phi(i, j) = phi(j, i) = PhiD(options.kernel, cv::norm(centres[i] - centres[j]) * inv_k);
     }
   }
   m.phi_llt.compute(phi);
@@ -243,6 +274,7 @@ RbfWarp2D RbfWarp2D::Fit(const RbfBasis& basis, const std::vector<cv::Point2d>& 
   RbfWarp2D w;
   w.centres_ = m.centres;
   w.k_px_ = m.options.k_px;
+  w.kernel_ = m.options.kernel;
   w.grid_step_ = m.options.grid_step_px;
   w.weights_.resize(n);
   for (int i = 0; i < n; ++i) w.weights_[i] = {c(i, 0), c(i, 1)};
@@ -259,9 +291,9 @@ RbfWarp2D RbfWarp2D::Fit(const RbfBasis& basis, const std::vector<cv::Point2d>& 
 cv::Point2d RbfWarp2D::operator()(cv::Point2d p) const {
   double dx = affine_[0] * p.x + affine_[1] * p.y + affine_[2];
   double dy = affine_[3] * p.x + affine_[4] * p.y + affine_[5];
-  const double inv_k = 1.0 / k_px_;
+  const double inv_k = 1.0 / KernelScale(kernel_, k_px_);
   for (size_t i = 0; i < centres_.size(); ++i) {
-    const double e = std::exp(-std::hypot(p.x - centres_[i].x, p.y - centres_[i].y) * inv_k);
+    const double e = PhiD(kernel_, std::hypot(p.x - centres_[i].x, p.y - centres_[i].y) * inv_k);
     dx += weights_[i].x * e;
     dy += weights_[i].y * e;
   }
@@ -287,7 +319,8 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
   // Grid node (i, j) sits at roi-local (i * s, j * s); at least 2 x 2 nodes.
   const int gx = std::max(2, (size.width - 1 + s - 1) / s + 1),
             gy = std::max(2, (size.height - 1 + s - 1) / s + 1);
-  const float inv_k = static_cast<float>(1.0 / k_px_);
+  const float inv_k = static_cast<float>(1.0 / KernelScale(kernel_, k_px_));
+  const int kern = kernel_ == RbfKernel::kMatern32 ? 1 : 0;
   const double ox = roi.x, oy = roi.y;
   // Centres in roi-local coordinates, float: every map value is computed relative to the
   // roi's corner so float keeps ~1e-5 px resolution at any image size.
@@ -305,7 +338,7 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
   for (int j = 0; j < gy; ++j) {
     const float y = static_cast<float>(j * s);
     for (int c = 0; c < n; ++c) dy2[c] = (cy[c] - y) * (cy[c] - y);
-    KernelRowSums(node_x.data(), gx, cx.data(), dy2.data(), wx.data(), wy.data(), n, inv_k, sx.data(), sy.data());
+    KernelRowSums(kern, node_x.data(), gx, cx.data(), dy2.data(), wx.data(), wy.data(), n, inv_k, sx.data(), sy.data());
     cv::Vec2f* row = grid.ptr<cv::Vec2f>(j);
     for (int i = 0; i < gx; ++i) row[i] = {sx[i], sy[i]};
   }
@@ -345,7 +378,10 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
       out[2 * x + 1] = top_y[i0] + (top_y[i0 + 1] - top_y[i0]) * f + a3 * xf + by;
     }
   }
-  if (s == 1) return;
+  // The Matern kernel has no cusp: its field is smooth everywhere and bilinear between nodes
+  // is accurate; a per-centre correction would only add steps at the corrected squares' edges
+  // (its large, cancelling weights make each centre's own interpolation error visible).
+  if (s == 1 || kern == 1) return;
   // Cusp correction: the field minus its interpolant is sum_i w_i (phi_i - interp phi_i), and
   // only a centre's own kernel is far from linear between nodes near it. Adding that term
   // exactly within 2 steps of each centre removes the interpolation error where it is largest.
@@ -367,7 +403,8 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
     for (int j = ja; j <= jb; ++j)
       for (int ii = ia; ii <= ib; ++ii)
         node_phi[(j - ja) * nw + (ii - ia)] =
-            ExpNeg(-std::sqrt((ii * s - px) * (ii * s - px) + (j * s - py) * (j * s - py)) * inv_k);
+            kern ? Phi<1>(std::sqrt((ii * s - px) * (ii * s - px) + (j * s - py) * (j * s - py)) * inv_k)
+                 : Phi<0>(std::sqrt((ii * s - px) * (ii * s - px) + (j * s - py) * (j * s - py)) * inv_k);
     rowdx2.resize(len);
     rowint.resize(len);
     rowe.resize(len);
@@ -386,7 +423,7 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
         rowint[x - xa] = t + (b - t) * fy;
       }
       const float dy2y = (y - py) * (y - py);
-      KernelRow(rowdx2.data(), len, dy2y, inv_k, rowe.data());
+      KernelRow(kern, rowdx2.data(), len, dy2y, inv_k, rowe.data());
       rowe -= rowint;
       float* out = map.ptr<float>(y) + 2 * xa;
       for (int x = 0; x < len; ++x) {

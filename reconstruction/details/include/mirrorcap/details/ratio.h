@@ -32,10 +32,11 @@ using MarkerSet = std::map<std::string, cv::Point2d>;
 struct RatioOptions {
   double dark_level = 10.0;        // neutral luminance below this is not divided, 8-bit levels
   double marker_radius_px = 0;     // disc masked and filled per marker, px (0 = estimate)
-  double marker_margin_px = 2.0;   // added to an estimated radius (blur, anti-aliasing), px
+  double marker_margin_px = 0.5;   // added to an estimated (half-contrast) radius: its
+                                   // anti-aliased edge, px
   double mask_margin_px = -1;      // face mask = marker hull grown by this, px (-1: half the
                                    // median marker spacing; the face extends past its markers)
-  double smooth_sigma_px = 1.0;    // Gaussian smoothing of the ratio (Liu et al.), px (0 = off)
+  double smooth_sigma_px = 0.5;    // Gaussian smoothing of the ratio (Liu et al.), px (0 = off)
   double max_ratio = 8.0;          // ratios are clamped to [0, max_ratio], unitless
   bool Check(std::string* why) const;
 };
@@ -44,14 +45,27 @@ enum class RefineMode { kNone, kFlow };  // kNone: the paper's plain RBF warp
 
 struct RefineOptions {
   RefineMode mode = RefineMode::kFlow;
+  bool smooth_kernel = true;        // with kFlow: the RBF uses the Matern 3/2 kernel
+                                    // (RbfKernel::kMatern32, same k) instead of the paper's
   double highpass_sigma_px = 6.0;   // log-intensity high-pass before the flow, px
   double smooth_sigma_px = 8.0;     // regularisation: weighted Gaussian of the raw flow, px
   double max_residual_px = 10.0;    // refined residual is clamped to this length, px
   double prior_weight = 0.3;        // pull of the residual toward 0, relative to mean texture
   double robust_px = 0.75;          // IRLS scale: raw flow this far off the smooth field, px
   bool reject_new_structure = true; // downweight where the frame has detail the neutral lacks
+  double evidence_sigma_px = 4.0;   // raw flow weighted by the share of the local high-pass
+                                    // residual it explains, over this Gaussian, px (0 = off)
+  double evidence_noise = 0.01;     // high-pass noise level in that share, ln units
+  bool validate_flow = true;        // the smoothed field, too, is scaled by the share it explains
   bool confidence = true;           // drop and refill untrusted pixels
-  double base_uncertainty_px = 0.3; // alignment uncertainty assumed everywhere, px
+  double base_uncertainty_px = 0.3; // alignment uncertainty assumed everywhere, px (only
+                                    // without measured_uncertainty)
+  bool measured_uncertainty = true; // estimate the misregistration per pixel from the local
+                                    // residual of the warped frame against the neutral one
+  double residual_sigma_px = 2.0;   // window of that estimate (Gaussian), px
+  double residual_highpass_px = 4.0;  // the residual is the log ratio minus its Gaussian
+                                    // low-pass of this sigma (shading), px
+  double edge_floor = 0.1;          // |grad ln F_0| below this (1/px) explains no residual
   double max_false_ratio = 0.03;    // drop where |grad ln F_0| * uncertainty exceeds this
   double fill_sigma_px = 6.0;       // refill of dropped pixels: Gaussian of trusted ratios, px
   int flow_scale = 2;               // the flow is computed at 1 / flow_scale resolution (1 or 2)

@@ -19,8 +19,17 @@
 
 namespace mirrorcap {
 
+// The radial kernel phi. kExp is the paper's exp(-r/k): its interpolant has a cusp at every
+// centre (the derivative jumps), which misregisters the skin between sparse markers.
+// kMatern32 is the Matern 3/2 kernel (1 + q) exp(-q), q = sqrt(3) r / k: also strictly
+// positive definite, but twice differentiable at the centres, so a smooth skin motion is
+// interpolated smoothly (measured on the simulator's takes: about half the correspondence
+// error of kExp at the same k; docs/details.md).
+enum class RbfKernel { kExp, kMatern32 };
+
 struct RbfOptions {
   double k_px = 64.0;               // kernel scale k of phi(r) = exp(-r/k), px
+  RbfKernel kernel = RbfKernel::kExp;  // the paper's kernel unless told otherwise
   double min_separation_px = 0.5;   // two centres closer than this are refused, px
   double max_condition = 1e10;      // refuse a system whose condition estimate exceeds this
   int grid_step_px = 8;             // dense maps: coarse grid spacing, px (1 = exact everywhere)
@@ -77,6 +86,7 @@ class RbfWarp2D {
   void EvalMap(cv::Rect roi, cv::Mat& map) const;
 
   double k_px() const { return k_px_; }
+  RbfKernel kernel() const { return kernel_; }
   int grid_step_px() const { return grid_step_; }
   const std::vector<cv::Point2d>& centres() const { return centres_; }
   // c_i (x, y) and the affine part [a_x b_x t_x; a_y b_y t_y] of the displacement.
@@ -87,6 +97,7 @@ class RbfWarp2D {
   std::vector<cv::Point2d> centres_, weights_;
   double affine_[6] = {0, 0, 0, 0, 0, 0};
   double k_px_ = 64;
+  RbfKernel kernel_ = RbfKernel::kExp;
   int grid_step_ = 8;
 };
 
