@@ -324,6 +324,12 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
         if (crowded && lrow[x] == 0 && other_blob(x, y)) continue;
         const double fx = x + win.x, fy = y + win.y;
         const double bg = plane[0] + plane[1] * (fx - c0.x) + plane[2] * (fy - c0.y);
+        // A rim pixel mixes the marker's colour and the skin's; one far off that line (the
+        // dark beyond the face's silhouette, a mirror's frame) is no part of the dot.
+        const cv::Vec3d c = cv::Vec3d(row[x][0], row[x][1], row[x][2]) - mr;
+        const double along = c.dot(axis) / axis2;
+        const double off2 = c.dot(c) - along * along * axis2;
+        if (lrow[x] != i && off2 > 0.25 * axis2) continue;
         const double w = std::clamp((project(row[x]) - bg) / full, 0.0, 1.0);
         sw += w;
         swx += w * fx;
