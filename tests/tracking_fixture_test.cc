@@ -16,8 +16,6 @@
 #include <gtest/gtest.h>
 
 #include "mirrorcap/sim/simulator.h"
-#include "mirrorcap/tracking/association.h"
-#include "../tracking/src/surface_prior.h"
 #include "mirrorcap/tracking/detector.h"
 #include "mirrorcap/tracking/marker_color.h"
 #include "mirrorcap/tracking/tracker.h"
@@ -88,12 +86,6 @@ void ScoreDetection(const sim::FaceTake& take, const DetectorOptions& opt, Figur
           return best;
         };
         const double e = nearest(dets[v]);
-        if (std::getenv("MIRRORCAP_TRACK_DIAG"))
-          for (const Detection& d : dets[v])
-            if (std::hypot(d.u_px - t.center_px.x, d.v_px - t.center_px.y) < 1.5 && d.partial)
-              std::printf("[ diag    ] partial frame %zu view %zu err %.3f round %.3f area %.1f"
-                          " cos %.3f at %.1f %.1f\n",
-                          f, v, e, d.roundness, d.area_px, t.cos_view, d.u_px, d.v_px);
         if (std::getenv("MIRRORCAP_TRACK_DIAG") && e >= 1.5)
           std::printf("[ diag    ] undetected frame %zu view %zu cos %.3f at %.1f %.1f\n", f, v,
                       t.cos_view, t.center_px.x, t.center_px.y);
@@ -289,93 +281,34 @@ const std::vector<CaseResult>& Results() {
 
 }  // namespace
 
-// What the tracker meets today on the simulator (asserted so that it cannot get worse).
+// What the tracker meets today on the simulator (asserted so that it cannot get worse). Set
+// MIRRORCAP_TRACK_DIAG=1 to print every fully visible marker that was not detected or not
+// tracked, with the status it got.
 TEST(TrackingFixtures, AccuracyOnSimulatedRigs) {
   for (const CaseResult& r : Results()) {
     EXPECT_EQ(r.termination, TrackRunSummary::Termination::kCompleted) << r.name << r.message;
     EXPECT_GE(r.detect.detected, 0.975 * r.detect.visible) << r.name;
     EXPECT_LT(r.detect.detect.Median(), 0.15) << r.name;
+    EXPECT_LT(r.detect.detect.Rms(), 0.25) << r.name;
     EXPECT_LT(r.detect.detect.Median(), r.detect.intensity.Median()) << r.name;
+    EXPECT_LE(r.detect.detect.Rms(), r.detect.intensity.Rms()) << r.name;
     EXPECT_LT(r.track.track.Median(), 0.15) << r.name;
     EXPECT_LT(r.track.track.Rms(), 0.25) << r.name;
-    EXPECT_GE(r.track.tracked, 0.85 * r.track.visible) << r.name;
-    EXPECT_LE(r.track.switches, 12) << r.name;
+    EXPECT_GE(r.track.tracked, 0.96 * r.track.visible) << r.name;
+    EXPECT_EQ(r.track.switches, 0) << r.name;
+    EXPECT_EQ(r.track.wrong_unflagged, 0) << r.name;
   }
 }
 
-// The issue's goals. NOT MET yet on the simulator (recall about 89-91 %, 7-10 identity
-// switches from ambiguous or entering-view mirror pairings, detection RMS 0.26 px on the
-// 640x360 rig): disabled so that ctest stays green; run with
+// The issue's recall goals. NOT MET yet on the simulator: tracking recall 98.5 % and 96.9 %
+// (the rest is flagged: pairings left ambiguous at the neutral frame, jumps flagged in the
+// first frame of a head turn), detection recall 98.1 % on the 800x450 rig (the misses are
+// dots seen at more than 78 degrees from their normal). Disabled so that ctest stays green;
+// run with
 //   build/tests/tracking_fixture_test --gtest_also_run_disabled_tests
 TEST(TrackingFixtures, DISABLED_IssueGoalsOnSimulatedRigs) {
   for (const CaseResult& r : Results()) {
     EXPECT_GE(r.detect.detected, 0.99 * r.detect.visible) << r.name;
-    EXPECT_LT(r.detect.detect.Rms(), 0.25) << r.name;
-    EXPECT_EQ(r.track.switches, 0) << r.name;
-    EXPECT_EQ(r.track.wrong_unflagged, 0) << r.name;
     EXPECT_GE(r.track.tracked, 0.99 * r.track.visible) << r.name;
-  }
-}
-
-TEST(TrackingFixtures, DISABLED_DiagCandidates) {
-  for (Case c : Cases()) {
-    c.face.frames = 1;
-    const sim::FaceTake take = sim::RenderFaceTake(c.rig, c.render, c.face);
-    DetectorOptions dopt;
-    dopt.color = ParseMarkerColor(c.color, "color");
-    MarkerDetector det(take.rig.layout, dopt);
-    const auto dets = det.Detect(take.images[0]);
-    const auto& L = take.rig.layout;
-    int fv = -1;
-    for (size_t v = 0; v < L.views.size(); ++v) if (!L.views[v].mirror) fv = int(v);
-    std::vector<cv::Point2d> fp;
-    for (const Detection& d : dets[fv]) fp.emplace_back(d.u_px, d.v_px);
-    auto truth_of = [&](int v, cv::Point2d p) {
-      const int rv = TruthView(take, L.views[v].name);
-      for (size_t k = 0; k < take.frames[0].markers.size(); ++k) {
-        const auto& t = take.frames[0].markers[k].views[rv];
-        if (t.visibility != sim::MarkerVisibility::kHidden &&
-            std::hypot(t.center_px.x - p.x, t.center_px.y - p.y) < 1.5) return int(k);
-      }
-      return -1;
-    };
-    {
-      std::vector<internal::SurfaceSample> smp;
-      for (size_t k = 0; k < take.frames[0].markers.size(); ++k) {
-        const auto& m = take.frames[0].markers[k];
-        const auto& t = m.views[TruthView(take, L.views[fv].name)];
-        if (t.visibility == sim::MarkerVisibility::kVisible) smp.push_back({int(k), t.center_px, m.center_mm});
-      }
-      internal::SurfacePrior prior(smp);
-      std::vector<double> errs;
-      for (const auto& sm : smp) {
-        auto p = prior.Predict(PixelRay3d(take.rig.rig, TruthView(take, L.views[fv].name), sm.key_px), sm.key_px, sm.marker);
-        if (p) errs.push_back(std::abs(p->point_mm.z() - sm.point_mm.z()));
-        std::printf("[ loo     ] marker %d z %.1f pred %.1f rms %.1f\n", sm.marker, sm.point_mm.z(), p ? p->point_mm.z() : -1, p ? p->fit_rms_mm : -1);
-      }
-      std::sort(errs.begin(), errs.end());
-      std::printf("[ loo     ] %zu of %zu predicted; median %.2f p90 %.2f max %.2f mm\n", errs.size(), smp.size(), errs[errs.size()/2], errs[errs.size()*9/10], errs.back());
-    }
-    for (size_t v = 0; v < L.views.size(); ++v) {
-      if (int(v) == fv) continue;
-      std::vector<cv::Point2d> mp;
-      for (const Detection& d : dets[v]) mp.emplace_back(d.u_px, d.v_px);
-      const auto cands = FindPairCandidates(take.rig.rig, TruthView(take, L.views[fv].name), fp,
-                                            TruthView(take, L.views[v].name), mp, AssociationOptions{});
-      for (size_t i = 0; i < fp.size(); ++i) {
-        const int k = truth_of(fv, fp[i]);
-        if (k < 0) continue;
-        const double zt = take.frames[0].markers[k].center_mm.z();
-        std::string line;
-        for (const PairCandidate& pc : cands[i]) {
-          const bool right = truth_of(int(v), mp[pc.mirror]) == k;
-          char buf[96];
-          std::snprintf(buf, sizeof(buf), " %s(err %.2f dz %+.1f)", right ? "RIGHT" : "wrong",
-                        pc.err_px, pc.point_mm.z() - zt);
-          line += buf;
-        }
-        std::printf("[ cand    ] %s view %zu marker %d z %.0f:%s\n", c.name.substr(0, 7).c_str(), v, k, zt, line.c_str());
-      }
-    }
   }
 }
