@@ -118,7 +118,8 @@ json TrackerOptionsToJson(const TrackerOptions& o) {
        {{"epipolar_tol_px", a.epipolar_tol_px},
         {"near_mm", a.near_mm},
         {"far_mm", a.far_mm},
-        {"ambiguity_margin_px", a.ambiguity_margin_px}}},
+        {"ambiguity_margin_px", a.ambiguity_margin_px},
+        {"surface_tol_mm", a.surface_tol_mm}}},
       {"gate_px", o.gate_px},
       {"gate_speed_factor", o.gate_speed_factor},
       {"max_gate_px", o.max_gate_px},
@@ -170,6 +171,7 @@ TrackerOptions TrackerOptionsFromJson(const json& j, const std::string& ctx) {
     GetField(a, "near_mm", &o.association.near_mm, actx);
     GetField(a, "far_mm", &o.association.far_mm, actx);
     GetField(a, "ambiguity_margin_px", &o.association.ambiguity_margin_px, actx);
+    GetField(a, "surface_tol_mm", &o.association.surface_tol_mm, actx);
   }
   GetField(j, "gate_px", &o.gate_px, ctx);
   GetField(j, "gate_speed_factor", &o.gate_speed_factor, ctx);

@@ -37,8 +37,9 @@ struct DetectorOptions {
                                 // (full resolution on the first frame, then 2 if every dot's
                                 // core is at least 20 px^2)
   int border_margin_px = 1;     // blobs within this of a view's border are partial, px
-  double trusted_roundness = 0.12; // flatter blobs (grazing views, a dot half behind the
-                                   // face's edge) are detected but marked partial, unitless
+  double trusted_roundness = 0.12; // flatter blobs are detected but marked partial, unitless;
+                                   // at min_roundness (the default) no flattened dot is: dots
+                                   // seen obliquely keep centres within 0.5 px on the simulator
   CentroidMethod centroid = CentroidMethod::kCoverage;
 
   bool Check(std::string* why) const;

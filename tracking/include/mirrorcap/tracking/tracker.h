@@ -63,7 +63,8 @@ struct TrackerOptions {
                                     // jumped and the pass stops, unitless (> 1: never)
   int sudden_min_tracks = 6;        // the sudden-motion test needs this many tracks in a view
   double entering_depth_tol_mm = 10;// rig: a marker entering a view is paired only if the
-                                    // pair's depth is within this of its neighbours', mm
+                                    // pair's point is within this of the face's surface its
+                                    // triangulated neighbours describe, mm
 
   bool Check(std::string* why) const;
 };
