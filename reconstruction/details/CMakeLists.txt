@@ -14,7 +14,8 @@ target_link_libraries(mirrorcap_details
   PUBLIC mirrorcap_capture mirrorcap_tracking mirrorcap_common opencv_core
   PRIVATE Eigen3::Eigen opencv_imgproc opencv_imgcodecs opencv_video opencv_videoio
           nlohmann_json::nlohmann_json)
-# The dense RBF map's kernel loops vectorise only without errno-setting sqrt (rbf_warp.cc).
+# The dense RBF map's kernel loops and the per-pixel loops of the ratio and the normal map
+# vectorise only without errno-setting sqrt.
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  set_source_files_properties(src/rbf_warp.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
+  set_source_files_properties(src/rbf_warp.cc src/ratio.cc src/normal_map.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno")
 endif()

@@ -4,6 +4,10 @@
 #include <cmath>
 #include <numeric>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -683,7 +687,17 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     const float* w = warped.ptr<float>(y);
     const float* d = m.den_roi.ptr<float>(y);
     float* o = dev.ptr<float>(y);
-    for (int x = 0; x < roi.width; ++x) {
+    int x = 0;
+#if defined(__SSE2__)
+    // One pixel's four quotients (B, G, R, luminance) in one vector division.
+    const __m128 vg = _mm_set1_ps(g), vone = _mm_set1_ps(1.0f), vhi = _mm_set1_ps(hi);
+    for (; x < roi.width; ++x) {
+      const float b = w[3 * x], gr = w[3 * x + 1], r = w[3 * x + 2];
+      const __m128 num = _mm_add_ps(_mm_set_ps(LumaOf(b, gr, r), r, gr, b), vg);
+      _mm_storeu_ps(o + 4 * x, _mm_min_ps(_mm_sub_ps(_mm_div_ps(num, _mm_loadu_ps(d + 4 * x)), vone), vhi));
+    }
+#endif
+    for (; x < roi.width; ++x) {
       const float b = w[3 * x], gr = w[3 * x + 1], r = w[3 * x + 2];
       const float l = LumaOf(b, gr, r);
       o[4 * x] = std::min((b + g) / d[4 * x] - 1.0f, hi);
@@ -705,12 +719,10 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
       // |d| ~ sqrt(G * r^2 / (G * |grad ln F_0|^2 + floor^2)). The false ratio a pixel risks is
       // then |grad ln F_0| |d|: high only on an edge whose neighbourhood shows a residual, so
       // well registered features are kept (a wrinkle on bare skin has no edge to blame).
-      const float* l0 = nullptr;
       cv::Mat& lr = m.log_ratio;
       lr.create(roi.size(), CV_32F);
       for (int y = 0; y < roi.height; ++y) {
         const float* w = warped.ptr<float>(y);
-        l0 = m.log_luma0.ptr<float>(y);
         float* o = lr.ptr<float>(y);
         for (int x = 0; x < roi.width; ++x) o[x] = std::max(LumaOf(w[3 * x], w[3 * x + 1], w[3 * x + 2]), 1.0f);
       }
@@ -805,7 +817,30 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     const uchar* mk = m.mask_roi.ptr<uchar>(y - roi.y);
     r3 += 3 * roi.x;
     rl += roi.x;
-    for (int x = 0; x < roi.width; ++x) {
+    int x = 0;
+#if defined(__SSE2__)
+    // Four pixels at a time: 1 + (mask ? deviation : 0), the (B, G, R, L) vectors split into
+    // 12 interleaved B, G, R floats and 4 luminances.
+    const __m128 one = _mm_set1_ps(1.0f);
+    for (; x + 4 <= roi.width; x += 4) {
+      auto px = [&](int k) {
+        const __m128 keep = _mm_castsi128_ps(_mm_set1_epi32(mk[x + k] ? -1 : 0));
+        return _mm_add_ps(one, _mm_and_ps(_mm_loadu_ps(d + 4 * (x + k)), keep));
+      };
+      const __m128 p0 = px(0), p1 = px(1), p2 = px(2), p3 = px(3);
+      const __m128 a = _mm_shuffle_ps(p0, p1, _MM_SHUFFLE(0, 0, 2, 2));    // r0 r0 b1 b1
+      const __m128 v0 = _mm_shuffle_ps(p0, a, _MM_SHUFFLE(2, 0, 1, 0));    // b0 g0 r0 b1
+      const __m128 v1 = _mm_shuffle_ps(p1, p2, _MM_SHUFFLE(1, 0, 2, 1));   // g1 r1 b2 g2
+      const __m128 c = _mm_shuffle_ps(p2, p3, _MM_SHUFFLE(0, 0, 2, 2));    // r2 r2 b3 b3
+      const __m128 v2 = _mm_shuffle_ps(c, p3, _MM_SHUFFLE(2, 1, 2, 0));    // r2 b3 g3 r3
+      const __m128 lum = _mm_movehl_ps(_mm_unpackhi_ps(p2, p3), _mm_unpackhi_ps(p0, p1));  // l0..l3
+      _mm_storeu_ps(r3 + 3 * x, v0);
+      _mm_storeu_ps(r3 + 3 * x + 4, v1);
+      _mm_storeu_ps(r3 + 3 * x + 8, v2);
+      _mm_storeu_ps(rl + x, lum);
+    }
+#endif
+    for (; x < roi.width; ++x) {
       const float in = mk[x] ? 1.0f : 0.0f;
       r3[3 * x] = 1.0f + in * d[4 * x];
       r3[3 * x + 1] = 1.0f + in * d[4 * x + 1];

@@ -371,11 +371,19 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
     const float yf = static_cast<float>(y);
     // Values are stored in full-image px: o + q + d(o + q).
     const float bx = static_cast<float>(t0) + a1 * yf, by = static_cast<float>(t1) + (1 + a4) * yf;
-    for (int x = 0; x < size.width; ++x) {
-      const int i0 = x0[x];
-      const float f = fx[x], xf = static_cast<float>(x);
-      out[2 * x] = top_x[i0] + (top_x[i0 + 1] - top_x[i0]) * f + (1 + a0) * xf + bx;
-      out[2 * x + 1] = top_y[i0] + (top_y[i0 + 1] - top_y[i0]) * f + a3 * xf + by;
+    // Cell by cell the map is linear in x: value at the cell's first pixel plus a slope.
+    for (int i = 0; i + 1 < gx; ++i) {
+      const int xs = i * s, xe = i + 2 == gx ? size.width : std::min(xs + s, size.width);
+      if (xs >= xe) break;
+      const float xsf = static_cast<float>(xs);
+      const float ax = top_x[i] + (1 + a0) * xsf + bx, ay = top_y[i] + a3 * xsf + by;
+      const float sx = (top_x[i + 1] - top_x[i]) * inv_s + (1 + a0), sy = (top_y[i + 1] - top_y[i]) * inv_s + a3;
+      float* o = out + 2 * xs;
+      for (int k = 0; k < xe - xs; ++k) {
+        const float kf = static_cast<float>(k);
+        o[2 * k] = ax + sx * kf;
+        o[2 * k + 1] = ay + sy * kf;
+      }
     }
   }
   // The Matern kernel has no cusp: its field is smooth everywhere and bilinear between nodes
