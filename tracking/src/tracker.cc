@@ -358,6 +358,36 @@ struct Tracker::Impl {
     return p->point_mm;
   }
 
+  // A mirror row flagged jumped (far from both 2D predictions: typically the first frame of a
+  // head turn, with no velocity yet, where a side of the face moves several mm in depth) is
+  // explained when it pairs with its tracked front observation and its point lies on the
+  // surface this frame's settled markers describe (within half entering_depth_tol_mm); a
+  // neighbour's dot on the epipolar curve lies 10-60 mm off it. Then it is tracked and
+  // triangulated like the others.
+  void RelieveJumps(int frame) {
+    if (!rig) return;
+    const internal::SurfacePrior prior = FramePrior(front, frame);
+    for (int m = 0; m < NumMarkers(); ++m) {
+      const TrackState& f = st[front][m];
+      if (!f.exists || !f.active || f.status != TrackStatus::kTracked) continue;
+      for (int v = 0; v < NumViews(); ++v) {
+        TrackState& s = st[v][m];
+        if (v == front || !s.exists || !s.active || !s.editable ||
+            s.status != TrackStatus::kJumped)
+          continue;
+        auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
+        if (!t || t->max_error_px > opt.consistency_tol_px) continue;
+        const auto expected = Expected(prior, PixelRay3d(*rig, rig_view[front], f.pos), f.pos,
+                                       m, opt.entering_depth_tol_mm);
+        if (!expected || (t->point_mm - *expected).norm() > 0.5 * opt.entering_depth_tol_mm)
+          continue;
+        s.status = s.last_partial ? TrackStatus::kPartial : TrackStatus::kTracked;
+        X[m] = t->point_mm;
+        X_frame[m] = frame;
+      }
+    }
+  }
+
   FrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
                        Tracks2D* tracks);
   // Clears the doubt of mirror pairings whose epipolar curve holds no rival this frame (every
@@ -426,12 +456,10 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
           s.pos = {-1, -1};
           continue;
         }
-        TrackStatus status = md[j].partial ? TrackStatus::kPartial : TrackStatus::kTracked;
-        if (a.ambiguous[i]) {
-          status = TrackStatus::kAmbiguous;
-          s.doubt = true;
-          ++rep.ambiguous_pairs;
-        }
+        // An ambiguous pairing is written "ambiguous" through the doubt (Observe), which
+        // ReviewDoubts can clear once the surface of the settled pairs vouches for it.
+        const TrackStatus status = md[j].partial ? TrackStatus::kPartial : TrackStatus::kTracked;
+        s.doubt = a.ambiguous[i];
         I.Observe(s, mp[j], &md[j], status);
         assoc[i] = true;
       }
@@ -459,6 +487,10 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
   rep.associated = static_cast<int>(std::count(assoc.begin(), assoc.end(), true));
   SetEditable(I.editable);
   I.CrossViewCheck(frame_index, tracks);
+  I.ReviewDoubts(dets, frame_index);
+  for (int v = 0; v < I.NumViews(); ++v)
+    for (int m = 0; m < I.NumMarkers(); ++m)
+      if (v != I.front && I.st[v][m].doubt && I.st[v][m].active) ++rep.ambiguous_pairs;
   FrameReport fr;
   for (int v = 0; v < I.NumViews(); ++v)
     for (int m = 0; m < I.NumMarkers(); ++m)
@@ -764,6 +796,7 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
     return rep;
   }
   CrossViewCheck(frame, tracks);
+  RelieveJumps(frame);
   // 6. Re-acquisition of inactive tracks: at the projection of the marker's 3D position (rig),
   // or near the last position (no rig, flagged jumped).
   for (int v = 0; v < NumViews(); ++v) {
