@@ -104,8 +104,14 @@ struct Figures {
 Figures Measure(const Take& t, int i, const DetailOptions& o) {
   const int front = t.layout.ViewIndex("front");
   RatioExtractor ex(t.Frame(0), t.Markers(0), ViewMask(t.layout, front), {}, o, "fixture");
+  // The ratio as the job computes it (without kKeepWarp: the plain path then resamples 8-bit
+  // frames in 8 bits), the warp map from a second call that keeps it.
   const FrameDetails d = ex.Process(t.Frame(i), t.Markers(i), kKeepAll);
   EXPECT_TRUE(d.ok) << d.message;
+  const FrameDetails dj = ex.Process(t.Frame(i), t.Markers(i), kKeepConfidence);
+  if (o.refine.mode != RefineMode::kNone) {  // keep bits change nothing but what is returned
+    EXPECT_EQ(cv::norm(dj.ratio_luma, d.ratio_luma, cv::NORM_INF), 0);
+  }
   cv::Mat eval;
   cv::bitwise_and(ex.mask(), t.face_mask, eval);
   const cv::Mat truth = t.Dense(i, "ratio"), corr = t.Dense(i, "correspondence"),
@@ -126,7 +132,7 @@ Figures Measure(const Take& t, int i, const DetailOptions& o) {
         ce.push_back(std::hypot(m[0] - c[0], m[1] - c[1]));
       }
       const cv::Vec3f r = truth.at<cv::Vec3f>(y, x);
-      const double tr = (r[0] + r[1] + r[2]) / 3, mr = d.ratio_luma.at<float>(y, x);
+      const double tr = (r[0] + r[1] + r[2]) / 3, mr = dj.ratio_luma.at<float>(y, x);
       re.push_back(std::abs(mr - tr));
       if (wn.at<cv::Vec3f>(y, x)[0] < std::cos(3 * CV_PI / 180)) {
         wrinkle.at<uchar>(y, x) = 255;
@@ -142,7 +148,7 @@ Figures Measure(const Take& t, int i, const DetailOptions& o) {
     const double cov = sab / n - sa / n * sb / n;
     f.wrinkle_corr = cov / std::sqrt((saa / n - sa / n * sa / n) * (sbb / n - sb / n * sb / n));
   }
-  const cv::Mat normals = NormalsFromRatio(d.ratio_luma, ex.mask(), NormalMapOptions{});
+  const cv::Mat normals = NormalsFromRatio(dj.ratio_luma, ex.mask(), NormalMapOptions{});
   f.normal_mask_deg = MeanAngularErrorDeg(normals, truth_n, eval);
   f.normal_wrinkle_deg = n > 0 ? MeanAngularErrorDeg(normals, truth_n, wrinkle) : NAN;
   f.dropped = d.dropped_fraction;
@@ -155,7 +161,7 @@ Figures Measure(const Take& t, int i, const DetailOptions& o) {
       for (int x = 0; x < eval.cols; ++x) {
         if (!eval.at<uchar>(y, x) || !ring.at<uchar>(y, x)) continue;
         const cv::Vec3f r = truth.at<cv::Vec3f>(y, x);
-        rr.push_back(std::abs(d.ratio_luma.at<float>(y, x) - (r[0] + r[1] + r[2]) / 3));
+        rr.push_back(std::abs(dj.ratio_luma.at<float>(y, x) - (r[0] + r[1] + r[2]) / 3));
       }
     f.ring_median = Quantile(rr, 0.5);
   }
@@ -165,7 +171,7 @@ Figures Measure(const Take& t, int i, const DetailOptions& o) {
     cv::split(truth, tc);
     const std::string tag = std::string(dump) + "/fx" + std::to_string(i) +
                             (o.refine.mode == RefineMode::kNone ? "_plain" : "_full");
-    cv::imwrite(tag + "_ratio.png", vis(d.ratio_luma));
+    cv::imwrite(tag + "_ratio.png", vis(dj.ratio_luma));
     cv::imwrite(std::string(dump) + "/fx" + std::to_string(i) + "_truth.png", vis(tc[0]));
     cv::imwrite(tag + "_normal.png", EncodeNormalMap(normals));
     cv::imwrite(std::string(dump) + "/fx" + std::to_string(i) + "_truth_normal.png", EncodeNormalMap(truth_n));
@@ -513,6 +519,20 @@ TEST(DetailsFixture, RatioNormalsAndWarpAgainstGroundTruth) {
     // forehead lines are ~6 px apart); assert the improvement over the plain RBF warp only.
     EXPECT_GT(fu.wrinkle_corr, fp.wrinkle_corr) << "frame " << i;
   }
+}
+
+TEST(DetailsFixture, RepeatedFrameGivesIdenticalResults) {
+  // The extractor keeps only buffers between frames: processing a frame again (after another
+  // one) must give exactly the same warp and ratio. (Regression: a MatExpr assigned into a
+  // header of the texture weights shrank them with every frame.)
+  const Take* t = LoadTake();
+  if (!t) GTEST_SKIP() << "fixtures/data/face not present";
+  RatioExtractor ex(t->Frame(0), t->Markers(0), ViewMask(t->layout, t->layout.ViewIndex("front")), {}, {}, "fixture");
+  const FrameDetails a = ex.Process(t->Frame(11), t->Markers(11), kKeepAll);
+  ex.Process(t->Frame(6), t->Markers(6), kKeepNothing);
+  const FrameDetails b = ex.Process(t->Frame(11), t->Markers(11), kKeepAll);
+  EXPECT_EQ(cv::norm(a.warp_map, b.warp_map, cv::NORM_INF), 0);
+  EXPECT_EQ(cv::norm(a.ratio, b.ratio, cv::NORM_INF), 0);
 }
 
 TEST(DetailsFixture, NeutralFrameAgainstItselfIsExactlyOne) {

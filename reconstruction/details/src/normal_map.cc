@@ -154,9 +154,9 @@ cv::Mat NormalMapImage(const cv::Mat& ratio_luma, const cv::Mat& mask,
   const cv::Rect box = mask.empty() ? cv::Rect(0, 0, ratio_luma.cols, ratio_luma.rows) : cv::boundingRect(mask);
   FillFlatOutside(out, box);
   const float ysign = options.directx ? -1.0f : 1.0f;
-  // Bands of 32 rows: the filters' temporaries stay small and in cache. Each band's slopes
+  // Bands of 64 rows: the filters' temporaries stay small and in cache. Each band's slopes
   // are computed with a border of the filters' radius, so they equal the whole-box result.
-  const int kBand = 32;
+  const int kBand = 64;
   std::vector<int> cb(box.width), cg(box.width), cr(box.width);
   const SlopeKernels kernels = MakeSlopeKernels(options);
   for (int y0 = box.y; y0 < box.y + box.height; y0 += kBand) {

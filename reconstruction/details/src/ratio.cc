@@ -302,7 +302,7 @@ struct RatioExtractor::Impl {
   RbfBasis basis;
   cv::Ptr<cv::DISOpticalFlow> flow;
   // Work buffers reused between frames (fresh large allocations cost page faults per frame).
-  cv::Mat frame_f, map, warped, dev, dev_s, conf, flow_up, grid, composed, log_ratio;
+  cv::Mat frame_f, map, warped, warped8, dev, dev_s, conf, flow_up, grid, composed, log_ratio;
 };
 
 namespace {
@@ -548,7 +548,9 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
   std::vector<cv::Mat> r;
   cv::split(raw, r);
   std::vector<cv::Mat> f = {cv::Mat::zeros(raw.size(), CV_32F), cv::Mat::zeros(raw.size(), CV_32F)};
-  cv::Mat w0 = m.texture_w;
+  // A copy: assigning a MatExpr to a Mat writes into its buffer, which must not be the
+  // extractor's texture weights (they would shrink with every frame).
+  cv::Mat w0 = m.texture_w.clone();
   if (ro.reject_new_structure) {
     // A wrinkle (or any detail the neutral lacks) adds high-pass energy in the frame only;
     // there the raw flow matches structure that has no counterpart: weight (E0 / E1)^2.
@@ -653,11 +655,20 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
 
   // The frame's dots land exactly on the neutral's (the RBF interpolates the markers), so the
   // warped frame is filled with the neutral's disc stencil: no per-frame disc work.
-  cv::Mat& frame = m.frame_f;
-  ToFloatLevels(frame_bgr, frame);
   const RefineOptions& ro = m.options.refine;
+  // The plain warp of an 8-bit frame is resampled in 8 bits (OpenCV interpolates in fixed
+  // point with 1/32 px weights either way; the result is rounded to the frame's own levels)
+  // and divided from there: no float copy of the frame. Everything else works in float.
+  const bool direct8 = frame_bgr.type() == CV_8UC3 && ro.mode == RefineMode::kNone && !(keep & kKeepWarp) &&
+                       !(ro.confidence && ro.measured_uncertainty);
+  cv::Mat& frame = m.frame_f;
   cv::Mat& warped = m.warped;
-  cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  if (direct8) {
+    cv::remap(frame_bgr, m.warped8, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  } else {
+    ToFloatLevels(frame_bgr, frame);
+    cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  }
   // (Without the flow the discs are only filled in the ratio: its taps lie outside them.)
   if (ro.mode == RefineMode::kFlow || (keep & kKeepWarp)) ApplyFill(m.holes, warped);
   if (ro.mode == RefineMode::kFlow) {
@@ -683,7 +694,26 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   const float g = 1.0f, hi = static_cast<float>(m.options.ratio.max_ratio) - 1.0f;
   cv::Mat& dev = m.dev;
   dev.create(roi.size(), CV_32FC4);
-  for (int y = 0; y < roi.height; ++y) {
+  for (int y = 0; y < roi.height && direct8; ++y) {
+    const uchar* w = m.warped8.ptr<uchar>(y);
+    const float* d = m.den_roi.ptr<float>(y);
+    float* o = dev.ptr<float>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      const float b = w[3 * x], gr = w[3 * x + 1], r = w[3 * x + 2];
+#if defined(__SSE2__)
+      const __m128 num = _mm_add_ps(_mm_set_ps(LumaOf(b, gr, r), r, gr, b), _mm_set1_ps(g));
+      _mm_storeu_ps(o + 4 * x, _mm_min_ps(_mm_sub_ps(_mm_div_ps(num, _mm_loadu_ps(d + 4 * x)), _mm_set1_ps(1.0f)),
+                                          _mm_set1_ps(hi)));
+#else
+      const float l = LumaOf(b, gr, r);
+      o[4 * x] = std::min((b + g) / d[4 * x] - 1.0f, hi);
+      o[4 * x + 1] = std::min((gr + g) / d[4 * x + 1] - 1.0f, hi);
+      o[4 * x + 2] = std::min((r + g) / d[4 * x + 2] - 1.0f, hi);
+      o[4 * x + 3] = std::min((l + g) / d[4 * x + 3] - 1.0f, hi);
+#endif
+    }
+  }
+  for (int y = 0; y < roi.height && !direct8; ++y) {
     const float* w = warped.ptr<float>(y);
     const float* d = m.den_roi.ptr<float>(y);
     float* o = dev.ptr<float>(y);

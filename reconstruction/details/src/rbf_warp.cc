@@ -395,7 +395,7 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
   // exactly within 2 steps of each centre removes the interpolation error where it is largest.
   // (Hand-written: no library evaluates an RBF field this way.)
   const int R = 2 * s;
-  std::vector<float> node_phi;
+  std::vector<float> node_phi, q;
   Eigen::ArrayXf rowdx2, rowe, rowint;
   for (int i = 0; i < n; ++i) {
     const float px = cx[i], py = cy[i];
@@ -408,6 +408,7 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
     const int ja = std::min(ya / s, gy - 2), jb = std::min(yb / s, gy - 2) + 1;
     const int nw = ib - ia + 1, len = xb - xa + 1;
     node_phi.assign(static_cast<size_t>(nw) * (jb - ja + 1), 0.f);
+    q.resize(nw);
     for (int j = ja; j <= jb; ++j)
       for (int ii = ia; ii <= ib; ++ii)
         node_phi[(j - ja) * nw + (ii - ia)] =
@@ -423,12 +424,16 @@ void RbfWarp2D::EvalMap(cv::Rect roi, cv::Mat& map) const {
       const float fy = (y - y0 * s) * inv_s;
       const float* p0 = &node_phi[(y0 - ja) * nw];
       const float* p1 = &node_phi[(y0 + 1 - ja) * nw];
-      for (int x = xa; x <= xb; ++x) {
-        const int c0 = x0[x] - ia;
-        const float f = fx[x];
-        const float t = p0[c0] + (p0[c0 + 1] - p0[c0]) * f;
-        const float b = p1[c0] + (p1[c0 + 1] - p1[c0]) * f;
-        rowint[x - xa] = t + (b - t) * fy;
+      // Interpolated between the node rows first, then linear in x cell by cell.
+      for (int c = 0; c < nw; ++c) q[c] = p0[c] + (p1[c] - p0[c]) * fy;
+      for (int x = xa; x <= xb;) {
+        const int ci = x0[x], c0 = ci - ia;
+        const int xe = ci + 2 == gx ? xb : std::min(xb, (ci + 1) * s - 1);
+        const float slope = (q[c0 + 1] - q[c0]) * inv_s;
+        const float v0 = q[c0] + slope * static_cast<float>(x - ci * s);
+        float* ri = &rowint[x - xa];
+        for (int k = 0; k <= xe - x; ++k) ri[k] = v0 + slope * static_cast<float>(k);
+        x = xe + 1;
       }
       const float dy2y = (y - py) * (y - py);
       KernelRow(kern, rowdx2.data(), len, dy2y, inv_k, rowe.data());
