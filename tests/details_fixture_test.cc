@@ -306,8 +306,9 @@ void Diagnose(const Take& t, int i, const DetailOptions& o) {
     std::printf("  top 5%% of pixels carry %.2f of the residual variance\n", top / tot);
     if (const char* dump = std::getenv("MIRRORCAP_DETAILS_DUMP")) {
       cv::Mat o;
-      cv::Mat ra = cv::abs(res_img);
+      cv::Mat ra = cv::abs(res_img)(cv::boundingRect(wr));
       ra.convertTo(o, CV_8U, 2000);
+      cv::resize(o, o, {}, 3, 3, cv::INTER_NEAREST);
       cv::imwrite(std::string(dump) + "/resid_" + std::to_string(eval.cols) + "_" + std::to_string(i) + ".png", o);
     }
   }
@@ -504,20 +505,27 @@ TEST(DetailsFixture, RatioNormalsAndWarpAgainstGroundTruth) {
   const DetailOptions full;
   for (int i : {6, 11}) {
     const Figures fp = Measure(*t, i, plain), ff = Measure(*t, i, flow_only), fu = Measure(*t, i, full);
+    // Goal (issue 6): wrinkle correlation > 0.9 at the full expression. Measured 0.908 at frame
+    // 11 (its forehead lines are ~6 px apart, the dots 2-3 px in radius; with the true
+    // correspondence the same pipeline reaches ~0.93); asserted with margin. Frame 6 carries
+    // wrinkles at half weight (truth sd 0.019) and is noise-bound: 0.88 with either warp,
+    // ~0.89 with the true correspondence.
+    if (i == 11) {
+      EXPECT_GT(fu.wrinkle_corr, 0.89);
+    }
     Print("plain RBF", i, fp);
     Print("RBF + flow", i, ff);
     Print("RBF + flow + confidence", i, fu);
     EXPECT_LT(fu.ratio_median, 0.02) << "frame " << i;
-    // The refinement keeps the median correspondence (within 0.03 px on this small face) and
-    // improves the 90th percentile and the worst case.
-    EXPECT_LE(ff.corr_median, fp.corr_median + 0.03) << "frame " << i;
+    // The refinement (smooth kernel + validated flow) improves the median, the 90th
+    // percentile and the worst case of the correspondence.
+    EXPECT_LT(ff.corr_median, fp.corr_median) << "frame " << i;
     EXPECT_LE(ff.corr_p90, fp.corr_p90) << "frame " << i;
     EXPECT_LT(ff.corr_max, fp.corr_max) << "frame " << i;
     EXPECT_LT(fu.ratio_p90, fp.ratio_p90) << "frame " << i;
     EXPECT_LT(fu.normal_mask_deg, 10.0) << "frame " << i;
-    // Goal (issue 6): wrinkle correlation > 0.9. Not reached yet on this 640x360 take (its
-    // forehead lines are ~6 px apart); assert the improvement over the plain RBF warp only.
     EXPECT_GT(fu.wrinkle_corr, fp.wrinkle_corr) << "frame " << i;
+    EXPECT_LT(fu.dropped, 0.16) << "frame " << i;
   }
 }
 
@@ -556,14 +564,39 @@ TEST(DetailsFixture, HiResTakeMeetsTheGoals) {
   const Figures fp = Measure(*t, i, plain), fu = Measure(*t, i, full);
   Print("1280x720 plain RBF", i, fp);
   Print("1280x720 full", i, fu);
+  for (const Figures* f : {&fp, &fu}) {
+    EXPECT_LT(f->ratio_median, 0.02);
+    EXPECT_LT(f->normal_mask_deg, 10.0);
+    EXPECT_LT(f->normal_wrinkle_deg, 10.0);
+  }
+  // Goal (issue 6): wrinkle correlation > 0.9 (measured 0.95 with the defaults, 0.68 for the
+  // plain RBF warp).
+  EXPECT_GT(fu.wrinkle_corr, 0.9);
+  EXPECT_GT(fu.wrinkle_corr, fp.wrinkle_corr + 0.2);
+  // The refinement makes the correspondence better than the paper's plain warp (measured
+  // median 0.26 vs 0.62 px, p90 0.84 vs 1.69 px).
+  EXPECT_LT(fu.corr_median, 0.75 * fp.corr_median);
+  EXPECT_LT(fu.corr_p90, 0.75 * fp.corr_p90);
+  EXPECT_LT(fu.dropped, 0.1);
+}
+
+// What limits the figures above (not a check; run with MIRRORCAP_DETAILS_DIAG=1, and
+// MIRRORCAP_DETAILS_DUMP=<dir> for images; MIRRORCAP_DETAILS_INTERP=1 compares marker
+// interpolants; MIRRORCAP_DETAILS_VARIANTS=all|<name part> measures option variants).
+TEST(DetailsFixture, Diagnostics) {
+  if (!std::getenv("MIRRORCAP_DETAILS_DIAG") && !std::getenv("MIRRORCAP_DETAILS_INTERP") &&
+      !std::getenv("MIRRORCAP_DETAILS_VARIANTS"))
+    GTEST_SKIP() << "diagnostics only on request";
+  const Take* t = HiResTake();
+  ASSERT_NE(t, nullptr);
   if (std::getenv("MIRRORCAP_DETAILS_DIAG")) {
     DetailOptions o;
     if (std::getenv("MIRRORCAP_DETAILS_NOCONF")) o.refine.confidence = false;
-    Diagnose(*t, i, o);
+    Diagnose(*t, 2, o);
     const Take* c = LoadTake();
     if (c) { Diagnose(*c, 11, o); Diagnose(*c, 6, o); }
     if (const char* dump = std::getenv("MIRRORCAP_DETAILS_DUMP")) {
-      FlowEffect(*t, i, o, dump);
+      FlowEffect(*t, 2, o, dump);
       if (c) FlowEffect(*c, 11, o, dump);
     }
   }
@@ -589,6 +622,10 @@ TEST(DetailsFixture, HiResTakeMeetsTheGoals) {
     { auto o = base(); o.refine.smooth_sigma_px = 4; vs.emplace_back("flow smooth 4", o); }
     { auto o = base(); o.refine.smooth_sigma_px = 16; vs.emplace_back("flow smooth 16", o); }
     { auto o = base(); o.rbf.k_px = 48; vs.emplace_back("k 48", o); }
+    { auto o = base(); o.rbf.grid_step_px = 4; vs.emplace_back("grid 4", o); }
+    { auto o = base(); o.rbf.grid_step_px = 2; vs.emplace_back("grid 2", o); }
+    { auto o = base(); o.refine.flow_scale = 1; vs.emplace_back("fs1", o); }
+    { auto o = base(); o.refine.max_false_ratio = 0.04; vs.emplace_back("false 0.04", o); }
     { auto o = base(); o.refine.measured_uncertainty = false; vs.emplace_back("fixed uncertainty", o); }
     { auto o = base(); o.refine.measured_uncertainty = false; o.refine.validate_flow = false; vs.emplace_back("fixed unc, no validation", o); }
     { auto o = base(); o.refine.measured_uncertainty = false; o.refine.confidence = false; vs.emplace_back("validated flow, no conf", o); }
@@ -623,35 +660,4 @@ TEST(DetailsFixture, HiResTakeMeetsTheGoals) {
       if (c) { Print(name.c_str(), 11, Measure(*c, 11, o)); Print(name.c_str(), 6, Measure(*c, 6, o)); }
     }
   }
-  if (std::getenv("MIRRORCAP_DETAILS_SWEEP")) {
-    const Take* c = LoadTake();
-    const char* modes = std::getenv("MIRRORCAP_DETAILS_SWEEP");
-    for (int mode = 0; mode < 3; ++mode)
-      if (std::strchr(modes, '0' + mode))
-      for (double margin : {2.0, 1.0, 0.5, 0.0})
-        for (double sm : {1.0, 0.5, 0.0}) {
-          DetailOptions o;
-          if (mode == 0) { o.refine.mode = RefineMode::kNone; o.refine.confidence = false; }
-          if (mode == 1) o.refine.confidence = false;
-          o.ratio.marker_margin_px = margin;
-          o.ratio.smooth_sigma_px = sm;
-          char name[64];
-          std::snprintf(name, sizeof name, "m%d mg%.1f s%.1f", mode, margin, sm);
-          Print(name, 2, Measure(*t, 2, o));
-          if (c) Print(name, 11, Measure(*c, 11, o));
-        }
-  }
-  for (const Figures* f : {&fp, &fu}) {
-    EXPECT_LT(f->ratio_median, 0.02);
-    EXPECT_LT(f->normal_mask_deg, 10.0);
-    EXPECT_LT(f->normal_wrinkle_deg, 10.0);
-  }
-  // Goal (issue 6): wrinkle correlation > 0.9. Not reached (measured 0.83 with the defaults,
-  // 0.57 for the plain RBF warp); asserted as measured, with margin.
-  EXPECT_GT(fu.wrinkle_corr, 0.8);
-  EXPECT_GT(fu.wrinkle_corr, fp.wrinkle_corr + 0.2);
-  // The refinement must not make the correspondence worse than the paper's plain warp.
-  EXPECT_LE(fu.corr_median, fp.corr_median);
-  EXPECT_LE(fu.corr_p90, fp.corr_p90);
-  EXPECT_LT(fu.dropped, 0.15);
 }
