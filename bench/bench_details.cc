@@ -1,8 +1,10 @@
 // Warp + ratio + normal map for one 720x480 front view with 300 markers, on one core, against
 // OpenCV's ThinPlateSplineShapeTransformer::warpImage on the same frame and markers.
 // Run: build/bench/bench_details --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
-// The TPS case also reports the difference between its warp and the RBF warp (px) as counters.
+// The TPS case also reports the difference between its warp and the RBF warp (px) as counters:
+// warp_diff_* against the paper's exp kernel, warp_diff_matern_* against the refined path's.
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -137,12 +139,18 @@ void BM_OpenCvTpsWarpImage(benchmark::State& state) {
   for (int y = 40; y < kSize.height - 40; y += 8)
     for (int x = 40; x < kSize.width - 40; x += 8) grid.emplace_back(x, y);
   tps->applyTransformation(grid, mapped);
-  const RbfWarp2D w = FitRbfWarp(d.p0, d.p1, {}, "bench");
-  std::vector<double> diff;
-  for (size_t i = 0; i < grid.size(); ++i) diff.push_back(cv::norm(w(cv::Point2d(grid[i])) - cv::Point2d(mapped[i])));
-  std::sort(diff.begin(), diff.end());
-  state.counters["warp_diff_median_px"] = diff[diff.size() / 2];
-  state.counters["warp_diff_max_px"] = diff.back();
+  // Against the paper's kernel (plain path) and the Matern 3/2 kernel (refined path).
+  for (const RbfKernel kernel : {RbfKernel::kExp, RbfKernel::kMatern32}) {
+    RbfOptions ro;
+    ro.kernel = kernel;
+    const RbfWarp2D w = FitRbfWarp(d.p0, d.p1, ro, "bench");
+    std::vector<double> diff;
+    for (size_t i = 0; i < grid.size(); ++i) diff.push_back(cv::norm(w(cv::Point2d(grid[i])) - cv::Point2d(mapped[i])));
+    std::sort(diff.begin(), diff.end());
+    const bool paper = kernel == RbfKernel::kExp;
+    state.counters[paper ? "warp_diff_median_px" : "warp_diff_matern_median_px"] = diff[diff.size() / 2];
+    state.counters[paper ? "warp_diff_max_px" : "warp_diff_matern_max_px"] = diff.back();
+  }
 }
 BENCHMARK(BM_OpenCvTpsWarpImage)->Unit(benchmark::kMillisecond)->Iterations(1);
 

@@ -78,6 +78,41 @@ TEST(RbfWarp, ReproducesAffineMapsAndIdentityExactly) {
     }
 }
 
+TEST(RbfWarp, MaternKernelInterpolatesAndItsCoarseMapIsAccurate) {
+  // The smooth kernel the refined pipeline uses: it interpolates the markers exactly, keeps the
+  // side conditions, and its dense map needs no cusp correction (bilinear between nodes).
+  const cv::Size size(720, 480);
+  const auto from = RandomPoints(300, size, 18, 3);
+  std::vector<cv::Point2d> to;
+  for (const auto& p : from) to.push_back(SmoothMotion(p));
+  RbfOptions o;
+  o.kernel = RbfKernel::kMatern32;
+  const RbfWarp2D w = FitRbfWarp(from, to, o, "t");
+  double at_markers = 0;
+  cv::Point2d sum_c(0, 0);
+  for (size_t i = 0; i < from.size(); ++i) {
+    at_markers = std::max(at_markers, cv::norm(w(from[i]) - to[i]));
+    sum_c += w.weights()[i];
+  }
+  EXPECT_LT(at_markers, 1e-6);
+  EXPECT_LT(cv::norm(sum_c), 1e-6);
+  for (int step : {4, 8}) {
+    o.grid_step_px = step;
+    const cv::Mat map = FitRbfWarp(from, to, o, "t").EvalMap(size);
+    double max_err = 0;
+    for (int y = 0; y < size.height; y += 3)
+      for (int x = 0; x < size.width; x += 3) {
+        const cv::Point2d e = w({double(x), double(y)});
+        const cv::Vec2f m = map.at<cv::Vec2f>(y, x);
+        max_err = std::max(max_err, std::hypot(m[0] - e.x, m[1] - e.y));
+      }
+    std::printf("Matern grid step %d: max |map - exact| %.4f px\n", step, max_err);
+    // (Without the cusp correction the error is bilinear's alone: measured 0.023 / 0.081 px;
+    // the refined pipeline evaluates this kernel at step 4.)
+    EXPECT_LT(max_err, step <= 4 ? 0.03 : 0.1) << "step " << step;
+  }
+}
+
 TEST(RbfWarp, CoarseGridMapMatchesExactEvaluation) {
   const cv::Size size(720, 480);
   const auto from = RandomPoints(300, size, 18, 3);

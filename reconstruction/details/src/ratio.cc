@@ -402,7 +402,12 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   Require(!neutral_bgr.empty(), context, "the neutral frame is empty");
   m.options = options;
   m.rbf = options.rbf;
-  if (options.refine.mode == RefineMode::kFlow && options.refine.smooth_kernel) m.rbf.kernel = RbfKernel::kMatern32;
+  if (options.refine.mode == RefineMode::kFlow && options.refine.smooth_kernel) {
+    // The smooth kernel's map has no cusp correction (rbf_warp.h): bilinear between nodes
+    // alone is as accurate as the exp kernel's corrected step-8 map only at step 4.
+    m.rbf.kernel = RbfKernel::kMatern32;
+    m.rbf.grid_step_px = std::min(m.rbf.grid_step_px, 4);
+  }
   m.context = context;
   m.size = neutral_bgr.size();
   m.neutral_markers = neutral_markers;

@@ -46,7 +46,8 @@ enum class RefineMode { kNone, kFlow };  // kNone: the paper's plain RBF warp
 struct RefineOptions {
   RefineMode mode = RefineMode::kFlow;
   bool smooth_kernel = true;        // with kFlow: the RBF uses the Matern 3/2 kernel
-                                    // (RbfKernel::kMatern32, same k) instead of the paper's
+                                    // (RbfKernel::kMatern32, same k, map grid step <= 4)
+                                    // instead of the paper's exp(-r/k)
   double highpass_sigma_px = 6.0;   // log-intensity high-pass before the flow, px
   double smooth_sigma_px = 8.0;     // regularisation: weighted Gaussian of the raw flow, px
   double max_residual_px = 10.0;    // refined residual is clamped to this length, px
