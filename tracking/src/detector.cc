@@ -24,6 +24,7 @@ bool DetectorOptions::Check(std::string* why) const {
     return fail("trusted_roundness must be in [min_roundness, 1]");
   if (scan_step_px < 0 || scan_step_px > 4) return fail("scan_step_px must be 0 (auto) .. 4");
   if (border_margin_px < 0 || border_margin_px > 20) return fail("border_margin_px must be 0..20");
+  if (!(max_background_scatter > 0)) return fail("max_background_scatter must be positive");
   return true;
 }
 
@@ -299,6 +300,22 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
     cv::Matx33d Am(&A[0][0]);
     cv::Vec3d Bv(B[0], B[1], B[2]), plane;
     if (!cv::solve(Am, Bv, plane, cv::DECOMP_CHOLESKY)) plane = cv::Vec3d(0, 0, 0);
+    // The background's scatter along the colour axis, in units of the marker's contrast: a
+    // marker barely different from the skin (red on a ruddy face) leaves the coverage at the
+    // mercy of the noise and the shading; its plain intensity centroid is steadier.
+    double scatter2 = 0;
+    for (size_t k = 0; k < ring.size(); ++k) {
+      const double r = project(ring_px[k]) -
+                       (plane[0] + plane[1] * (ring[k].x - c0.x) + plane[2] * (ring[k].y - c0.y));
+      scatter2 += r * r;
+    }
+    if (std::sqrt(scatter2 / ring.size()) > options_.max_background_scatter) {
+      d.u_px = core_vx / core_v;
+      d.v_px = core_vy / core_v;
+      d.area_px = area;
+      out->push_back(d);
+      continue;
+    }
     // Full-coverage level: the upper quartile of the core (its rim pixels are partly covered).
     std::vector<double> levels;
     levels.reserve(area);

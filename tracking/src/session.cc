@@ -113,7 +113,8 @@ json TrackerOptionsToJson(const TrackerOptions& o) {
         {"scan_step_px", d.scan_step_px},
         {"border_margin_px", d.border_margin_px},
         {"trusted_roundness", d.trusted_roundness},
-        {"centroid", d.centroid == CentroidMethod::kCoverage ? "coverage" : "intensity"}}},
+        {"centroid", d.centroid == CentroidMethod::kCoverage ? "coverage" : "intensity"},
+        {"max_background_scatter", d.max_background_scatter}}},
       {"association",
        {{"epipolar_tol_px", a.epipolar_tol_px},
         {"near_mm", a.near_mm},
@@ -156,6 +157,7 @@ TrackerOptions TrackerOptionsFromJson(const json& j, const std::string& ctx) {
     GetField(d, "border_margin_px", &o.detector.border_margin_px, dctx);
     GetField(d, "trusted_roundness", &o.detector.trusted_roundness, dctx);
     GetField(d, "centroid", &centroid, dctx);
+    GetField(d, "max_background_scatter", &o.detector.max_background_scatter, dctx);
     if (centroid == "coverage")
       o.detector.centroid = CentroidMethod::kCoverage;
     else if (centroid == "intensity")

@@ -109,6 +109,7 @@ struct Tracker::Impl {
   std::vector<std::vector<TrackState>> st;  // [view][marker]
   std::vector<std::optional<Eigen::Vector3d>> X;  // per marker, last triangulated
   std::vector<int> X_frame;  // per marker, the frame X was last triangulated from >= 2 views
+  double pair_tol_px = 2;    // this frame's front/mirror pair tolerance (PairTolerance), px
   int cur_frame = -1;
   std::vector<cv::Mat> inner;  // per view, full-image mask eroded (occlusion test)
   cv::Mat prev_gray, gray;
@@ -239,9 +240,31 @@ struct Tracker::Impl {
 
   // Triangulates every marker from the views that observed it this frame; flags mirror
   // observations that disagree with the front.
+  // How far a front/mirror pair may miss the reflection model this frame: four times the
+  // median miss of this frame's tracked pairs (how good the calibration and the centres are),
+  // at least half a pixel and at most consistency_tol_px. A track that slid onto a neighbour's
+  // dot near the epipolar curve misses by more than a good pair.
+  double PairTolerance() const {
+    std::vector<double> errs;
+    for (int m = 0; m < NumMarkers(); ++m) {
+      const TrackState& f = st[front][m];
+      if (!f.exists || !f.active || f.status != TrackStatus::kTracked) continue;
+      for (int v = 0; v < NumViews(); ++v) {
+        const TrackState& s = st[v][m];
+        if (v == front || !s.exists || !s.active || s.status != TrackStatus::kTracked) continue;
+        auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
+        if (t) errs.push_back(t->max_error_px);
+      }
+    }
+    if (errs.size() < 8) return opt.consistency_tol_px;
+    std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
+    return std::clamp(5 * errs[errs.size() / 2], 0.8, opt.consistency_tol_px);
+  }
+
   void CrossViewCheck(int frame, const Tracks2D* tracks) {
     (void)tracks;
     if (!rig) return;
+    pair_tol_px = PairTolerance();
     for (int m = 0; m < NumMarkers(); ++m) {
       const TrackState& f = st[front][m];
       const bool front_ok = f.exists && f.active &&
@@ -260,8 +283,16 @@ struct Tracker::Impl {
           continue;
         if (front_ok) {
           auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
-          if (!t || t->max_error_px > opt.consistency_tol_px) {
-            if (s.status != TrackStatus::kManual && s.editable) s.status = TrackStatus::kAmbiguous;
+          if (!t || t->max_error_px > pair_tol_px) {
+            if (s.status != TrackStatus::kManual && s.editable) {
+              s.status = TrackStatus::kAmbiguous;
+              // Back to tracked only once a frame settles the pairing, unless the front dot
+              // is the likely culprit: fading as it turns away (its centre drifts to the
+              // visible part) just before it leaves the front view.
+              const bool front_whole =
+                  !f.last_partial && (f.ref_area <= 0 || f.last_area >= 0.7 * f.ref_area);
+              if (front_whole) s.doubt = true;
+            }
             continue;
           }
         }
@@ -412,6 +443,7 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
   Impl& I = *impl_;
   I.labels.clear();
   I.X.clear();
+  I.X_frame.clear();
   I.st.assign(I.NumViews(), {});
   I.gray.release();
   I.UpdateGray(frame);
@@ -517,6 +549,7 @@ void Tracker::Seed(const cv::Mat& frame, const Tracks2D& tracks, int frame_index
   Impl& I = *impl_;
   I.labels.clear();
   I.X.clear();
+  I.X_frame.clear();
   I.st.assign(I.NumViews(), {});
   I.gray.release();
   I.UpdateGray(frame);
@@ -760,7 +793,12 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
         const bool far_flow = !flow[r] || Dist(p, *flow[r]) > 0.5 * opt.jump_px;
         if (d.partial) status = TrackStatus::kPartial;
         if (far_cv && far_flow) status = TrackStatus::kJumped;
-        if (ambiguous[r]) status = TrackStatus::kAmbiguous;
+        if (ambiguous[r]) {
+          status = TrackStatus::kAmbiguous;
+          // Rig, mirror view: which of two close dots this track follows decides its pairing
+          // with the front; doubt it until a frame settles it (ReviewDoubts).
+          if (rig && v != front) s.doubt = true;
+        }
         if (sudden) status = TrackStatus::kJumped;
         Observe(s, p, &d, status);
         continue;
@@ -1014,7 +1052,7 @@ void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets
       const PairCandidate* mine = nullptr;
       for (const PairCandidate& c : cands)
         if (owner[c.mirror] == m) mine = &c;
-      if (!mine) continue;
+      if (!mine || mine->err_px > pair_tol_px) continue;
       // With a surface to compare with, the pairing must lie on it and every unexplained
       // rival clearly off it; without one, there must be no unexplained rival at all.
       const auto expected = Expected(prior, PixelRay3d(*rig, rig_view[front], f.pos), f.pos, m,
@@ -1025,7 +1063,7 @@ void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets
       bool doubt = !expected || mine_mm > stol;
       for (const PairCandidate& c : cands) {
         if (&c == mine || settled(owner[c.mirror])) continue;
-        if (c.err_px >= mine->err_px + opt.association.ambiguity_margin_px && !expected) continue;
+        if (c.err_px >= mine->err_px + opt.association.ambiguity_margin_px) continue;
         if (expected && (c.point_mm - *expected).norm() > std::max(stol, mine_mm + 0.7 * stol))
           continue;
         doubt = true;

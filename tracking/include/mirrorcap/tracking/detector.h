@@ -41,6 +41,10 @@ struct DetectorOptions {
                                    // at min_roundness (the default) no flattened dot is: dots
                                    // seen obliquely keep centres within 0.5 px on the simulator
   CentroidMethod centroid = CentroidMethod::kCoverage;
+  double max_background_scatter = 0.1;  // kCoverage: where the skin around a dot scatters by
+                                        // more than this (RMS, in units of the dot's colour
+                                        // contrast) the dot gets the intensity centroid instead,
+                                        // unitless (0.1 was best on three simulated rigs)
 
   bool Check(std::string* why) const;
 };
