@@ -104,14 +104,11 @@ struct Figures {
 Figures Measure(const Take& t, int i, const DetailOptions& o) {
   const int front = t.layout.ViewIndex("front");
   RatioExtractor ex(t.Frame(0), t.Markers(0), ViewMask(t.layout, front), {}, o, "fixture");
-  // The ratio as the job computes it (without kKeepWarp: the plain path then resamples 8-bit
-  // frames in 8 bits), the warp map from a second call that keeps it.
+  // The warp map from a call that keeps it, the ratio as the job computes it (the same).
   const FrameDetails d = ex.Process(t.Frame(i), t.Markers(i), kKeepAll);
   EXPECT_TRUE(d.ok) << d.message;
   const FrameDetails dj = ex.Process(t.Frame(i), t.Markers(i), kKeepConfidence);
-  if (o.refine.mode != RefineMode::kNone) {  // keep bits change nothing but what is returned
-    EXPECT_EQ(cv::norm(dj.ratio_luma, d.ratio_luma, cv::NORM_INF), 0);
-  }
+  EXPECT_EQ(cv::norm(dj.ratio_luma, d.ratio_luma, cv::NORM_INF), 0);  // keep bits change no result
   cv::Mat eval;
   cv::bitwise_and(ex.mask(), t.face_mask, eval);
   const cv::Mat truth = t.Dense(i, "ratio"), corr = t.Dense(i, "correspondence"),

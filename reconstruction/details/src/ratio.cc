@@ -664,18 +664,22 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   // The plain warp of an 8-bit frame is resampled in 8 bits (OpenCV interpolates in fixed
   // point with 1/32 px weights either way; the result is rounded to the frame's own levels)
   // and divided from there: no float copy of the frame. Everything else works in float.
-  const bool direct8 = frame_bgr.type() == CV_8UC3 && ro.mode == RefineMode::kNone && !(keep & kKeepWarp) &&
-                       !(ro.confidence && ro.measured_uncertainty);
+  // (The same resampling whatever `keep` asks for, so the keep bits change no result.)
+  const bool direct8 = frame_bgr.type() == CV_8UC3 && ro.mode == RefineMode::kNone;
   cv::Mat& frame = m.frame_f;
   cv::Mat& warped = m.warped;
   if (direct8) {
     cv::remap(frame_bgr, m.warped8, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    if ((keep & kKeepWarp) || (ro.confidence && ro.measured_uncertainty)) m.warped8.convertTo(warped, CV_32F);
   } else {
     ToFloatLevels(frame_bgr, frame);
     cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   }
   // (Without the flow the discs are only filled in the ratio: its taps lie outside them.)
-  if (ro.mode == RefineMode::kFlow || (keep & kKeepWarp)) ApplyFill(m.holes, warped);
+  // (Whenever anything reads the warped frame, so the keep bits change no result.)
+  if (ro.mode == RefineMode::kFlow || (keep & kKeepWarp) || (ro.confidence && ro.measured_uncertainty)) {
+    ApplyFill(m.holes, warped);
+  }
   if (ro.mode == RefineMode::kFlow) {
     out.refine_rms_px = SmoothResidualFlow(m, warped);
     const cv::Mat& flow = m.flow_up;
