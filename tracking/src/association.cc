@@ -23,23 +23,31 @@ bool AssociationOptions::Check(std::string* why) const {
   return true;
 }
 
-Ray3d PixelRay3d(const Rig& rig, int view, cv::Point2d px) {
+std::vector<Ray3d> PixelRays3d(const Rig& rig, int view, const std::vector<cv::Point2d>& px) {
+  std::vector<Ray3d> rays(px.size());
+  if (px.empty()) return rays;
   const CameraIntrinsics& c = rig.camera;
   const cv::Matx33d K(c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1);
   const std::vector<double> dist(c.dist.begin(), c.dist.end());
-  std::vector<cv::Point2d> in{px}, out;
+  std::vector<cv::Point2d> out;
   // Iterative undistortion to well below a thousandth of a pixel.
-  cv::undistortPoints(in, out, K, dist, cv::noArray(), cv::noArray(),
+  cv::undistortPoints(px, out, K, dist, cv::noArray(), cv::noArray(),
                       cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 50, 1e-12));
-  Ray3d ray;
-  ray.dir = Eigen::Vector3d(out[0].x, out[0].y, 1.0).normalized();
   const RigView& rv = rig.views.at(view);
-  if (rv.mirror && rv.plane) {
-    const Eigen::Vector3d& n = rv.plane->normal;
-    ray.origin_mm = rv.plane->Reflect(Eigen::Vector3d::Zero());
-    ray.dir = (ray.dir - 2 * n.dot(ray.dir) * n).normalized();
+  for (size_t i = 0; i < px.size(); ++i) {
+    Ray3d& ray = rays[i];
+    ray.dir = Eigen::Vector3d(out[i].x, out[i].y, 1.0).normalized();
+    if (rv.mirror && rv.plane) {
+      const Eigen::Vector3d& n = rv.plane->normal;
+      ray.origin_mm = rv.plane->Reflect(Eigen::Vector3d::Zero());
+      ray.dir = (ray.dir - 2 * n.dot(ray.dir) * n).normalized();
+    }
   }
-  return ray;
+  return rays;
+}
+
+Ray3d PixelRay3d(const Rig& rig, int view, cv::Point2d px) {
+  return PixelRays3d(rig, view, {px})[0];
 }
 
 std::vector<cv::Point2d> EpipolarCurve(const Rig& rig, int from_view, cv::Point2d px,
@@ -114,13 +122,18 @@ std::optional<Triangulation> TriangulatePixels(const Rig& rig, const std::vector
 std::vector<std::vector<PairCandidate>> FindPairCandidates(
     const Rig& rig, int front_view, const std::vector<cv::Point2d>& front, int mirror_view,
     const std::vector<cv::Point2d>& mirror, const AssociationOptions& opt) {
+  return FindPairCandidates(rig, front_view, front, PixelRays3d(rig, front_view, front),
+                            mirror_view, mirror, PixelRays3d(rig, mirror_view, mirror), opt);
+}
+
+std::vector<std::vector<PairCandidate>> FindPairCandidates(
+    const Rig& rig, int front_view, const std::vector<cv::Point2d>& front,
+    const std::vector<Ray3d>& fr, int mirror_view, const std::vector<cv::Point2d>& mirror,
+    const std::vector<Ray3d>& mr, const AssociationOptions& opt) {
   const int nf = static_cast<int>(front.size()), nm = static_cast<int>(mirror.size());
   std::vector<std::vector<PairCandidate>> out(nf);
   const MirrorPlane* plane =
       rig.views.at(mirror_view).plane ? &*rig.views.at(mirror_view).plane : nullptr;
-  std::vector<Ray3d> fr(nf), mr(nm);
-  for (int i = 0; i < nf; ++i) fr[i] = PixelRay3d(rig, front_view, front[i]);
-  for (int j = 0; j < nm; ++j) mr[j] = PixelRay3d(rig, mirror_view, mirror[j]);
   for (int i = 0; i < nf; ++i) {
     for (int j = 0; j < nm; ++j) {
       auto X = TriangulateRays({fr[i], mr[j]});

@@ -240,22 +240,12 @@ struct Tracker::Impl {
 
   // Triangulates every marker from the views that observed it this frame; flags mirror
   // observations that disagree with the front.
-  // How far a front/mirror pair may miss the reflection model this frame: four times the
+  // How far a front/mirror pair may miss the reflection model this frame: five times the
   // median miss of this frame's tracked pairs (how good the calibration and the centres are),
-  // at least half a pixel and at most consistency_tol_px. A track that slid onto a neighbour's
-  // dot near the epipolar curve misses by more than a good pair.
-  double PairTolerance() const {
-    std::vector<double> errs;
-    for (int m = 0; m < NumMarkers(); ++m) {
-      const TrackState& f = st[front][m];
-      if (!f.exists || !f.active || f.status != TrackStatus::kTracked) continue;
-      for (int v = 0; v < NumViews(); ++v) {
-        const TrackState& s = st[v][m];
-        if (v == front || !s.exists || !s.active || s.status != TrackStatus::kTracked) continue;
-        auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
-        if (t) errs.push_back(t->max_error_px);
-      }
-    }
+  // at least 0.8 px and at most consistency_tol_px. A track that slid onto a neighbour's dot
+  // near the epipolar curve misses by more than a good pair.
+  double PairTolerance(const std::vector<double>& tracked_pair_errors_px) const {
+    std::vector<double> errs = tracked_pair_errors_px;
     if (errs.size() < 8) return opt.consistency_tol_px;
     std::nth_element(errs.begin(), errs.begin() + errs.size() / 2, errs.end());
     return std::clamp(5 * errs[errs.size() / 2], 0.8, opt.consistency_tol_px);
@@ -264,11 +254,29 @@ struct Tracker::Impl {
   void CrossViewCheck(int frame, const Tracks2D* tracks) {
     (void)tracks;
     if (!rig) return;
-    pair_tol_px = PairTolerance();
+    auto observed = [](const TrackState& t) {
+      return t.exists && t.active &&
+             (t.status == TrackStatus::kTracked || t.status == TrackStatus::kManual);
+    };
+    // Every front/mirror pair of the frame, triangulated once.
+    std::vector<std::vector<std::optional<Triangulation>>> pair(
+        NumMarkers(), std::vector<std::optional<Triangulation>>(NumViews()));
+    std::vector<double> tracked_errs;
     for (int m = 0; m < NumMarkers(); ++m) {
       const TrackState& f = st[front][m];
-      const bool front_ok = f.exists && f.active &&
-                            (f.status == TrackStatus::kTracked || f.status == TrackStatus::kManual);
+      if (!observed(f)) continue;
+      for (int v = 0; v < NumViews(); ++v) {
+        const TrackState& s = st[v][m];
+        if (v == front || !observed(s)) continue;
+        pair[m][v] = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
+        if (pair[m][v] && f.status == TrackStatus::kTracked && s.status == TrackStatus::kTracked)
+          tracked_errs.push_back(pair[m][v]->max_error_px);
+      }
+    }
+    pair_tol_px = PairTolerance(tracked_errs);
+    for (int m = 0; m < NumMarkers(); ++m) {
+      const TrackState& f = st[front][m];
+      const bool front_ok = observed(f);
       std::vector<int> views;
       std::vector<cv::Point2d> px;
       if (front_ok) {
@@ -278,11 +286,9 @@ struct Tracker::Impl {
       for (int v = 0; v < NumViews(); ++v) {
         if (v == front) continue;
         TrackState& s = st[v][m];
-        if (!s.exists || !s.active ||
-            !(s.status == TrackStatus::kTracked || s.status == TrackStatus::kManual))
-          continue;
+        if (!observed(s)) continue;
         if (front_ok) {
-          auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]}, {f.pos, s.pos});
+          const std::optional<Triangulation>& t = pair[m][v];
           if (!t || t->max_error_px > pair_tol_px) {
             if (s.status != TrackStatus::kManual && s.editable) {
               s.status = TrackStatus::kAmbiguous;
@@ -1030,6 +1036,7 @@ void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets
     const auto& D = dets[v];
     std::vector<cv::Point2d> dp;
     for (const Detection& d : D) dp.emplace_back(d.u_px, d.v_px);
+    std::vector<Ray3d> rays;  // the detections' rays, once the first doubt needs them
     // Which marker holds each detection, and whether that pairing is settled.
     std::vector<int> owner(D.size(), -1);
     for (int m = 0; m < NumMarkers(); ++m) {
@@ -1047,8 +1054,10 @@ void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets
       const TrackState& f = st[front][m];
       if (!s.exists || !s.doubt || !s.active || !s.editable) continue;
       if (!f.active || !IsObserved(f.status)) continue;
-      const auto cands = FindPairCandidates(*rig, rig_view[front], {f.pos}, rig_view[v], dp,
-                                            opt.association)[0];
+      if (rays.empty()) rays = PixelRays3d(*rig, rig_view[v], dp);
+      const auto cands =
+          FindPairCandidates(*rig, rig_view[front], {f.pos}, {PixelRay3d(*rig, rig_view[front], f.pos)},
+                             rig_view[v], dp, rays, opt.association)[0];
       const PairCandidate* mine = nullptr;
       for (const PairCandidate& c : cands)
         if (owner[c.mirror] == m) mine = &c;

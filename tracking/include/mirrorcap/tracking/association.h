@@ -30,6 +30,8 @@ struct Ray3d {
 
 // The physical ray seen at full-image pixel `px` in view `view` of `rig`.
 Ray3d PixelRay3d(const Rig& rig, int view, cv::Point2d px);
+// The same for many pixels at once (one undistortion call: much cheaper per pixel).
+std::vector<Ray3d> PixelRays3d(const Rig& rig, int view, const std::vector<cv::Point2d>& px);
 
 // Projections into view `to_view` of the points of the ray of `px` in `from_view` at camera
 // depths (z of the unreflected ray point) from `near_mm` to `far_mm`; points behind the
@@ -75,6 +77,12 @@ struct PairCandidate {
 std::vector<std::vector<PairCandidate>> FindPairCandidates(
     const Rig& rig, int front_view, const std::vector<cv::Point2d>& front, int mirror_view,
     const std::vector<cv::Point2d>& mirror, const AssociationOptions& options);
+// The same with the pixels' rays already at hand (PixelRays3d), for callers that pair many
+// front pixels with one frame's mirror detections.
+std::vector<std::vector<PairCandidate>> FindPairCandidates(
+    const Rig& rig, int front_view, const std::vector<cv::Point2d>& front,
+    const std::vector<Ray3d>& front_rays, int mirror_view, const std::vector<cv::Point2d>& mirror,
+    const std::vector<Ray3d>& mirror_rays, const AssociationOptions& options);
 
 // Result of associating one mirror view with the front view.
 struct ViewAssociation {
