@@ -158,8 +158,8 @@ void ScoreTracking(const sim::FaceTake& take, const Tracks2D& tracks, Figures* f
         if (d > 1.5) {
           if (fig->wrong_unflagged < 60)
             std::printf("[ detail  ]   wrong: frame %zu view %s label %s status %s, %.2f px off"
-                        " (previous frame: %s)\n",
-                        f, vn.c_str(), label.c_str(), TrackStatusName(o->status), d,
+                        " at %.1f %.1f (previous frame: %s)\n",
+                        f, vn.c_str(), label.c_str(), TrackStatusName(o->status), d, o->u_px, o->v_px,
                         f > 0 && tracks.Find(static_cast<int>(f) - 1, vn, label)
                             ? TrackStatusName(tracks.Find(static_cast<int>(f) - 1, vn, label)->status)
                             : "none");
