@@ -104,6 +104,22 @@ void BM_WarpRatioNormal_Default(benchmark::State& state) {  // dense refinement 
 }
 BENCHMARK(BM_WarpRatioNormal_Default)->Unit(benchmark::kMillisecond);
 
+void BM_NormalMapOnly(benchmark::State& state) {  // the normal map step alone
+  cv::setNumThreads(1);
+  const Data& d = GetData();
+  DetailOptions o;
+  o.refine.mode = RefineMode::kNone;
+  o.refine.confidence = false;
+  RatioExtractor ex(d.neutral, d.m0, {}, {}, o, "bench");
+  const FrameDetails fd = ex.Process(d.frame, d.m1);
+  NormalMapOptions no;
+  for (auto _ : state) {
+    cv::Mat n = NormalMapImage(fd.ratio_luma, ex.mask(), no);
+    benchmark::DoNotOptimize(n.data);
+  }
+}
+BENCHMARK(BM_NormalMapOnly)->Unit(benchmark::kMillisecond);
+
 void BM_RbfFitAndMap(benchmark::State& state) {  // the warp alone: solve + dense map + remap
   cv::setNumThreads(1);
   const Data& d = GetData();
