@@ -7,7 +7,7 @@
 // RbfBasis factorises the system for one set of centres once (the neutral frame's markers);
 // RbfWarp2D is one fitted field (the markers of one frame). A dense field over an image is
 // evaluated on a coarse grid, interpolated bilinearly, and corrected exactly around every
-// centre for the kernel's cusp at r = 0 (see EvalMap).
+// centre for the exp kernel's cusp at r = 0 (see EvalMap).
 // Thread-safety: value types; const methods are reentrant.
 
 #include <memory>
@@ -77,7 +77,8 @@ class RbfWarp2D {
 
   // Dense map of f over an image of `size`: CV_32FC2, map(y, x) = f(x, y) (for cv::remap).
   // Evaluated exactly at grid nodes every grid_step_px, bilinear in between, and corrected
-  // exactly for each centre's own kernel within 2 grid steps of it (where the cusp lives).
+  // exactly for each centre's own kernel within 2 grid steps of it (where the cusp lives; kExp
+  // only: the Matern kernel has no cusp, its map is bilinear between the nodes alone).
   cv::Mat EvalMap(cv::Size size) const;
   // The same over the rectangle `roi` only: CV_32FC2 of roi.size(), map(y, x) = f(roi.x + x,
   // roi.y + y) (full-image px). Cost grows with roi.area() and the number of centres.
