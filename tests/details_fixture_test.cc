@@ -502,7 +502,7 @@ TEST(DetailsFixture, RatioNormalsAndWarpAgainstGroundTruth) {
   const DetailOptions full;
   for (int i : {6, 11}) {
     const Figures fp = Measure(*t, i, plain), ff = Measure(*t, i, flow_only), fu = Measure(*t, i, full);
-    // Goal (issue 6): wrinkle correlation > 0.9 at the full expression. Measured 0.908 at frame
+    // Goal (issue 6): wrinkle correlation > 0.9 at the full expression. Measured 0.905 at frame
     // 11 (its forehead lines are ~6 px apart, the dots 2-3 px in radius; with the true
     // correspondence the same pipeline reaches ~0.93); asserted with margin. Frame 6 carries
     // wrinkles at half weight (truth sd 0.019) and is noise-bound: 0.88 with either warp,
