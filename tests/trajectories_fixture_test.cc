@@ -26,6 +26,8 @@ struct FixtureCase {
   int width, height;
   double max_rms_mm;
 };
+// So that ctest lists the case by name, not by its bytes.
+void PrintTo(const FixtureCase& c, std::ostream* os) { *os << c.name; }
 
 class TrajectoriesFixture : public ::testing::TestWithParam<FixtureCase> {};
 
