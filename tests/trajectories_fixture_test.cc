@@ -8,6 +8,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdio>
+#include <ostream>
 
 #include <gtest/gtest.h>
 
