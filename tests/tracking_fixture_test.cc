@@ -196,12 +196,16 @@ void ScoreTracking(const sim::FaceTake& take, const Tracks2D& tracks, Figures* f
             std::printf("[ diag    ] miss frame %zu view %s truth %d: %s\n", f, vn.c_str(), k,
                         why.c_str());
           }
-          if (gone[k]) {  // back in the view after having left it
+          // Back in the view after having left it: counted once it is resolvable again.
+          if (gone[k] && resolvable) {
             ++fig->came_back;
             if (covered[k]) ++fig->came_back_tracked;
+            if (std::getenv("MIRRORCAP_TRACK_DIAG"))
+              std::printf("[ diag    ] came back: frame %zu view %s truth %d, %s\n", f,
+                          vn.c_str(), k, covered[k] ? "tracked" : "not tracked");
           }
           seen_before[k] = true;
-          gone[k] = false;
+          if (resolvable) gone[k] = false;
         } else if (seen_before[k] &&
                    take.frames[f].markers[k].views[rv].visibility ==
                        sim::MarkerVisibility::kHidden) {

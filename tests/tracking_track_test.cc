@@ -20,6 +20,8 @@ namespace {
 
 struct Score {
   int visible = 0, tracked_ok = 0, switches = 0, wrong_unflagged = 0;
+  int came_back = 0, came_back_tracked = 0;  // markers back in a view they had left; tracked
+                                             // again within two frames
   std::vector<double> err;
   double Median() const {
     auto e = err;
@@ -55,6 +57,10 @@ Score ScoreTracks(const synth::SynthScene& scene, const synth::MemorySource& src
       }
     }
   }
+  // (view, marker) -> frame it came back into the view, while that is being judged.
+  std::map<std::pair<size_t, size_t>, int> back_at;
+  std::vector<std::vector<int>> state(scene.layout.views.size(),
+                                      std::vector<int>(scene.dirs.size(), 0));  // 0 never, 1 in, 2 left
   for (int f = 0; f < src.FrameCount(); ++f) {
     const auto tr = src.truth(f);
     for (size_t v = 0; v < scene.layout.views.size(); ++v) {
@@ -81,7 +87,26 @@ Score ScoreTracks(const synth::SynthScene& scene, const synth::MemorySource& src
         }
       }
       for (size_t k = 0; k < scene.dirs.size(); ++k) {
-        if (!tr.visible[v][k]) continue;
+        auto it = back_at.find({v, k});
+        if (it != back_at.end() && covered[k]) {
+          ++s.came_back_tracked;
+          back_at.erase(it);
+        } else if (it != back_at.end() && f - it->second >= 2) {
+          back_at.erase(it);
+        }
+        if (!tr.visible[v][k]) {
+          if (state[v][k] == 1) state[v][k] = 2;
+          continue;
+        }
+        if (state[v][k] == 2) {
+          ++s.came_back;
+          back_at[{v, k}] = f;
+          if (covered[k]) {
+            ++s.came_back_tracked;
+            back_at.erase({v, k});
+          }
+        }
+        state[v][k] = 1;
         ++s.visible;
         if (covered[k]) ++s.tracked_ok;
       }
@@ -121,14 +146,18 @@ TEST(Tracking, ThreeViewsWithRigNoIdentitySwitches) {
   // Every front marker paired with a mirror view has the same label there.
   const Score s = ScoreTracks(scene, src, tracks, 0);
   std::printf("[ figures ] 3 views + rig: recall %d/%d (%.2f %%), median %.3f px, RMS %.3f px, "
-              "switches %d, flagged %zu (%s)\n",
+              "switches %d, flagged %zu (%s), came back %d, tracked again within 2 frames %d\n",
               s.tracked_ok, s.visible, 100.0 * s.tracked_ok / s.visible, s.Median(), s.Rms(),
-              s.switches, sum.flagged.size(), sum.FlaggedFrameRanges().c_str());
+              s.switches, sum.flagged.size(), sum.FlaggedFrameRanges().c_str(), s.came_back,
+              s.came_back_tracked);
   EXPECT_EQ(s.switches, 0);
   EXPECT_LT(s.Median(), 0.15);
   EXPECT_LT(s.Rms(), 0.25);
   EXPECT_GT(sum.init.associated, 20);
-  // The recall goal (>= 99 % of fully visible markers tracked): 99.4 % on this scene.
+  // Markers that leave a view with the yaw sweep and come back are tracked again (22 of 22).
+  EXPECT_GT(s.came_back, 10);
+  EXPECT_GE(s.came_back_tracked, 0.95 * s.came_back);
+  // The recall goal (>= 99 % of fully visible markers tracked): 99.6 % on this scene.
   EXPECT_GE(s.tracked_ok, 0.99 * s.visible) << "recall goal not met";
 }
 
