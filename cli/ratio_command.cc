@@ -36,13 +36,13 @@ void AddRatioCommand(CLI::App& app, Runner& run) {
   cmd->add_option("--out", o->out, "Output folder (ratio/, normal/ are created)")->required();
   cmd->add_option("--input", o->input, "Frames (folder or video) if not in the session");
   cmd->add_option("--every", o->job.every, "Keyframe spacing; in-betweens cosine-interpolated")->default_val(1);
-  cmd->add_option("--k", o->job.details.rbf.k_px, "RBF kernel scale k of exp(-r/k), px")->default_val(64.0);
+  cmd->add_option("--k", o->job.details.rbf.k_px, "RBF kernel scale k, px: exp(-r/k) with --plain (the paper), the Matern 3/2 kernel of the same scale otherwise")->capture_default_str();
   cmd->add_flag("--normals", o->job.normals, "Also write normal maps");
   cmd->add_option("--strength", o->job.normal.strength, "Normal-map relief per unit ln(ratio), px")->default_val(8.0);
   cmd->add_flag("--directx", o->job.normal.directx, "DirectX normal maps (+y down)");
   CLI::Option* neutral = cmd->add_option("--neutral", o->job.neutral_frame, "Neutral frame index (default: the session's)");
   cmd->add_flag("--plain", o->plain, "The paper's plain RBF warp: no dense refinement, no confidence");
-  cmd->add_option("--smooth", o->job.details.ratio.smooth_sigma_px, "Ratio smoothing sigma, px (0 = off)")->default_val(1.0);
+  cmd->add_option("--smooth", o->job.details.ratio.smooth_sigma_px, "Ratio smoothing sigma, px (0 = off)")->capture_default_str();
   cmd->add_option("--marker-radius", o->job.details.ratio.marker_radius_px, "Masked disc per marker, px (0 = estimate)")->default_val(0.0);
   cmd->add_flag("--previews", o->job.previews, "Write 16-bit PNG previews");
   cmd->add_flag("--confidence", o->job.confidence_maps, "Write per-frame confidence PNGs");
