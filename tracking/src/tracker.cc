@@ -332,6 +332,25 @@ struct Tracker::Impl {
         samples.push_back({m, st[key_view][m].pos, *X[m]});
     return internal::SurfacePrior(std::move(samples));
   }
+  // Pairs markers seen at `px` in `key_view` (those entering `to_view` first, then those
+  // already tracked there, which compete for the same dots) with the free detections `dp` of
+  // `to_view`. Stricter than at the neutral frame: half the epipolar tolerance, the surface of
+  // this frame's triangulated markers at entering_depth_tol_mm. `expected` gets each marker's
+  // expected 3D position (nullopt where the surface cannot vouch for it).
+  ViewAssociation AssociateEntering(int key_view, const std::vector<int>& markers,
+                                    const std::vector<cv::Point2d>& px, int to_view,
+                                    const std::vector<cv::Point2d>& dp, int frame,
+                                    std::vector<std::optional<Eigen::Vector3d>>* expected) const {
+    AssociationOptions strict = opt.association;
+    strict.epipolar_tol_px *= 0.5;
+    strict.surface_tol_mm = opt.entering_depth_tol_mm;
+    const internal::SurfacePrior prior = FramePrior(key_view, frame);
+    expected->clear();
+    for (size_t i = 0; i < px.size(); ++i)
+      expected->push_back(ExpectedAt(prior, key_view, markers[i], px[i], frame));
+    return AssociateViews(*rig, rig_view[key_view], px, rig_view[to_view], dp, strict, *expected);
+  }
+
   // Where marker `m`, seen at `px` in `key_view`, is expected in 3D: its own position when it
   // was triangulated this frame, else the surface's.
   std::optional<Eigen::Vector3d> ExpectedAt(const internal::SurfacePrior& prior, int key_view,
@@ -925,17 +944,8 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
           dp.emplace_back(D[j].u_px, D[j].v_px);
         }
       if (!fm.empty() && !dp.empty()) {
-        // Stricter than at the neutral frame: a marker entering a view is paired only when its
-        // detection sits on the curve within half the tolerance.
-        AssociationOptions strict = opt.association;
-        strict.epipolar_tol_px *= 0.5;
-        strict.surface_tol_mm = opt.entering_depth_tol_mm;
-        const internal::SurfacePrior prior = FramePrior(front, frame);
         std::vector<std::optional<Eigen::Vector3d>> expected;
-        for (size_t i = 0; i < all_fp.size(); ++i)
-          expected.push_back(ExpectedAt(prior, front, all_m[i], all_fp[i], frame));
-        ViewAssociation a =
-            AssociateViews(*rig, rig_view[front], all_fp, rig_view[v], dp, strict, expected);
+        const ViewAssociation a = AssociateEntering(front, all_m, all_fp, v, dp, frame, &expected);
         for (size_t i = 0; i < fm.size(); ++i) {
           const int k = a.front_to_mirror[i];
           if (k < 0 || a.ambiguous[i] || taken[v][dj[k]] || !expected[i]) continue;
@@ -986,15 +996,8 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
             dp.emplace_back(D[j].u_px, D[j].v_px);
           }
         if (dp.empty()) continue;
-        AssociationOptions strict = opt.association;
-        strict.epipolar_tol_px *= 0.5;
-        strict.surface_tol_mm = opt.entering_depth_tol_mm;
-        const internal::SurfacePrior prior = FramePrior(w, frame);
         std::vector<std::optional<Eigen::Vector3d>> expected;
-        for (size_t i = 0; i < all_mp.size(); ++i)
-          expected.push_back(ExpectedAt(prior, w, all_m[i], all_mp[i], frame));
-        ViewAssociation a =
-            AssociateViews(*rig, rig_view[w], all_mp, rig_view[front], dp, strict, expected);
+        const ViewAssociation a = AssociateEntering(w, all_m, all_mp, front, dp, frame, &expected);
         for (size_t i = 0; i < mm.size(); ++i) {
           const int k = a.front_to_mirror[i];
           if (k < 0 || a.ambiguous[i] || taken[v][dj[k]] || !expected[i]) continue;
