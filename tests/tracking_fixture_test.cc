@@ -354,13 +354,15 @@ TEST(TrackingFixtures, AccuracyOnSimulatedRigs) {
 
 // The issue's tracking goals: recall >= 99 % of the resolvable fully visible markers, no
 // identity switch, nothing wrong left unflagged.
+void ExpectIssueGoals(const CaseResult& r) {
+  EXPECT_GE(r.track.tracked, 0.99 * r.track.visible) << r.name;
+  EXPECT_EQ(r.track.switches, 0) << r.name;
+  EXPECT_EQ(r.track.wrong_unflagged, 0) << r.name;
+}
+
 TEST(TrackingFixtures, IssueGoalsOnSimulatedRigs) {
-  for (const CaseResult& r : Results()) {
-    if (!r.meets_goals) continue;
-    EXPECT_GE(r.track.tracked, 0.99 * r.track.visible) << r.name;
-    EXPECT_EQ(r.track.switches, 0) << r.name;
-    EXPECT_EQ(r.track.wrong_unflagged, 0) << r.name;
-  }
+  for (const CaseResult& r : Results())
+    if (r.meets_goals) ExpectIssueGoals(r);
 }
 
 // The hard take (16 frames of a 15-degree head turn there and back, dense dots in grazing
@@ -374,14 +376,10 @@ TEST(TrackingFixtures, HardRigDoesNotGetWorse) {
   }
 }
 
-// ... and the goals it does not meet yet (recall 97.2 %, 26 identity switches, all in the
-// mirror views: pairings of dots 3-5 px apart along a grazing epipolar curve, and markers
-// coming back into a mirror). Run with --gtest_also_run_disabled_tests.
+// ... and the goals it does not meet yet (recall 97.2 %, 26 wrong observations in 5 tracks:
+// dots 2-5 px apart that overlap along a grazing mirror's line of sight, and front dots near
+// the nose). Run with --gtest_also_run_disabled_tests.
 TEST(TrackingFixtures, DISABLED_IssueGoalsOnHardRig) {
-  for (const CaseResult& r : Results()) {
-    if (r.meets_goals) continue;
-    EXPECT_GE(r.track.tracked, 0.99 * r.track.visible) << r.name;
-    EXPECT_EQ(r.track.switches, 0) << r.name;
-    EXPECT_EQ(r.track.wrong_unflagged, 0) << r.name;
-  }
+  for (const CaseResult& r : Results())
+    if (!r.meets_goals) ExpectIssueGoals(r);
 }
