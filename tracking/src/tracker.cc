@@ -332,24 +332,14 @@ struct Tracker::Impl {
         samples.push_back({m, st[key_view][m].pos, *X[m]});
     return internal::SurfacePrior(std::move(samples));
   }
-  // Pairs markers seen at `px` in `key_view` (those entering `to_view` first, then those
-  // already tracked there, which compete for the same dots) with the free detections `dp` of
-  // `to_view`. Stricter than at the neutral frame: half the epipolar tolerance, the surface of
-  // this frame's triangulated markers at entering_depth_tol_mm. `expected` gets each marker's
-  // expected 3D position (nullopt where the surface cannot vouch for it).
-  ViewAssociation AssociateEntering(int key_view, const std::vector<int>& markers,
-                                    const std::vector<cv::Point2d>& px, int to_view,
-                                    const std::vector<cv::Point2d>& dp, int frame,
-                                    std::vector<std::optional<Eigen::Vector3d>>* expected) const {
-    AssociationOptions strict = opt.association;
-    strict.epipolar_tol_px *= 0.5;
-    strict.surface_tol_mm = opt.entering_depth_tol_mm;
-    const internal::SurfacePrior prior = FramePrior(key_view, frame);
-    expected->clear();
-    for (size_t i = 0; i < px.size(); ++i)
-      expected->push_back(ExpectedAt(prior, key_view, markers[i], px[i], frame));
-    return AssociateViews(*rig, rig_view[key_view], px, rig_view[to_view], dp, strict, *expected);
-  }
+  // Markers seen in `key_view` but without a track in `to_view` are paired with the free
+  // detections of `to_view` on their epipolar curves; every marker tracked in both competes for
+  // the same dots, so one sitting on the same curve makes the pair ambiguous instead of
+  // silently wrong. Stricter than at the neutral frame: half the epipolar tolerance, and only
+  // where the surface of this frame's triangulated markers vouches for the pair (within
+  // entering_depth_tol_mm); a pair it cannot vouch for waits for the operator.
+  void PairEntering(int key_view, int to_view, const std::vector<Detection>& D,
+                    std::vector<bool>* taken, const std::vector<char>& wrote, int frame);
 
   // Where marker `m`, seen at `px` in `key_view`, is expected in 3D: its own position when it
   // was triangulated this frame, else the surface's.
@@ -913,108 +903,13 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
       Observe(s, {D[best].u_px, D[best].v_px}, &D[best], status);
       s.ref_area = s.ref_area > 0 ? s.ref_area : D[best].area_px;
     }
-    // Rig: front-tracked markers without a track here are paired with the free detections on
-    // their epipolar curves (the neutral frame's association, on what is left).
-    if (rig && v != front) {
-      std::vector<int> fm, dj;
-      std::vector<cv::Point2d> fp, dp;
-      for (int m = 0; m < NumMarkers(); ++m) {
-        const TrackState& s = st[v][m];
-        const TrackState& f = st[front][m];
-        if (!s.exists || s.active || !s.editable || wrote[v][m] == 2) continue;
-        if (!f.active || !IsObserved(f.status)) continue;
-        fm.push_back(m);
-        fp.push_back(f.pos);
-      }
-      // Every front marker competes for the free detections, so one that is already tracked
-      // here but sits on the same curve makes the pair ambiguous instead of silently wrong.
-      std::vector<cv::Point2d> all_fp = fp;
-      std::vector<int> all_m = fm;
-      for (int m = 0; m < NumMarkers(); ++m) {
-        const TrackState& f = st[front][m];
-        if (std::find(fm.begin(), fm.end(), m) != fm.end()) continue;
-        if (f.active && IsObserved(f.status) && st[v][m].active) {
-          all_fp.push_back(f.pos);
-          all_m.push_back(m);
-        }
-      }
-      for (int j = 0; j < nd; ++j)
-        if (!taken[v][j] && Inside(v, {D[j].u_px, D[j].v_px})) {
-          dj.push_back(j);
-          dp.emplace_back(D[j].u_px, D[j].v_px);
-        }
-      if (!fm.empty() && !dp.empty()) {
-        std::vector<std::optional<Eigen::Vector3d>> expected;
-        const ViewAssociation a = AssociateEntering(front, all_m, all_fp, v, dp, frame, &expected);
-        for (size_t i = 0; i < fm.size(); ++i) {
-          const int k = a.front_to_mirror[i];
-          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]] || !expected[i]) continue;
-          const Detection& d = D[dj[k]];
-          auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
-                                     {fp[i], {d.u_px, d.v_px}});
-          // Only on the face: a pair the surface cannot vouch for waits for the operator.
-          if (!t || (t->point_mm - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
-          taken[v][dj[k]] = true;
-          TrackState& s = st[v][fm[i]];
-          s.active = false;
-          s.doubt = false;
-          Observe(s, {d.u_px, d.v_px}, &d, d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
-          if (s.ref_area <= 0) s.ref_area = d.area_px;
-        }
-      }
-    }
-    // Rig, front view: markers that come back into the front (they turned away, or were seen
-    // in a mirror only at the neutral frame) are paired with free front detections on the
-    // epipolar curve of their mirror observation, each mirror view in turn, with the same
-    // strict tolerance and every mirror-tracked marker competing.
-    if (rig && v == front) {
-      for (int w = 0; w < NumViews(); ++w) {
-        if (w == front) continue;
-        std::vector<int> mm, dj;
-        std::vector<cv::Point2d> mp, dp;
-        for (int m = 0; m < NumMarkers(); ++m) {
-          const TrackState& s = st[front][m];
-          const TrackState& o = st[w][m];
-          if (!s.exists || s.active || !s.editable || wrote[front][m] == 2) continue;
-          if (!o.active || !IsObserved(o.status)) continue;
-          mm.push_back(m);
-          mp.push_back(o.pos);
-        }
-        if (mm.empty()) continue;
-        std::vector<cv::Point2d> all_mp = mp;
-        std::vector<int> all_m = mm;
-        for (int m = 0; m < NumMarkers(); ++m) {
-          if (std::find(mm.begin(), mm.end(), m) != mm.end()) continue;
-          if (st[w][m].active && IsObserved(st[w][m].status) && st[front][m].active) {
-            all_mp.push_back(st[w][m].pos);
-            all_m.push_back(m);
-          }
-        }
-        for (int j = 0; j < nd; ++j)
-          if (!taken[v][j] && Inside(v, {D[j].u_px, D[j].v_px})) {
-            dj.push_back(j);
-            dp.emplace_back(D[j].u_px, D[j].v_px);
-          }
-        if (dp.empty()) continue;
-        std::vector<std::optional<Eigen::Vector3d>> expected;
-        const ViewAssociation a = AssociateEntering(w, all_m, all_mp, front, dp, frame, &expected);
-        for (size_t i = 0; i < mm.size(); ++i) {
-          const int k = a.front_to_mirror[i];
-          if (k < 0 || a.ambiguous[i] || taken[v][dj[k]] || !expected[i]) continue;
-          const Detection& d = D[dj[k]];
-          auto t = TriangulatePixels(*rig, {rig_view[w], rig_view[front]},
-                                     {mp[i], {d.u_px, d.v_px}});
-          if (!t || (t->point_mm - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
-          taken[v][dj[k]] = true;
-          TrackState& s = st[front][mm[i]];
-          s.active = false;
-          s.doubt = false;
-          Observe(s, {d.u_px, d.v_px}, &d,
-                  d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
-          if (s.ref_area <= 0) s.ref_area = d.area_px;
-        }
-      }
-    }
+    // Rig: front-tracked markers entering a mirror view; markers coming back into the front
+    // (they turned away, or were seen in a mirror only at the neutral frame), from each mirror
+    // view in turn.
+    if (rig && v != front) PairEntering(front, v, D, &taken[v], wrote[v], frame);
+    if (rig && v == front)
+      for (int w = 0; w < NumViews(); ++w)
+        if (w != front) PairEntering(w, front, D, &taken[v], wrote[v], frame);
     for (int j = 0; j < nd; ++j)
       if (!taken[v][j]) ++rep.unassigned_detections;
   }
@@ -1023,6 +918,61 @@ FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& d
     for (int m = 0; m < NumMarkers(); ++m)
       if (st[v][m].exists && wrote[v][m] != 2) Write(tracks, frame, v, m, &rep);
   return rep;
+}
+
+void Tracker::Impl::PairEntering(int key_view, int to_view, const std::vector<Detection>& D,
+                                 std::vector<bool>* taken, const std::vector<char>& wrote,
+                                 int frame) {
+  std::vector<int> markers, dj;  // entering markers first, then the competitors
+  std::vector<cv::Point2d> px, dp;
+  for (int m = 0; m < NumMarkers(); ++m) {
+    const TrackState& s = st[to_view][m];
+    const TrackState& k = st[key_view][m];
+    if (!s.exists || s.active || !s.editable || wrote[m] == 2) continue;
+    if (!k.active || !IsObserved(k.status)) continue;
+    markers.push_back(m);
+    px.push_back(k.pos);
+  }
+  if (markers.empty()) return;
+  const size_t entering = markers.size();
+  for (int m = 0; m < NumMarkers(); ++m) {
+    if (std::find(markers.begin(), markers.begin() + entering, m) != markers.begin() + entering)
+      continue;
+    const TrackState& k = st[key_view][m];
+    if (k.active && IsObserved(k.status) && st[to_view][m].active) {
+      markers.push_back(m);
+      px.push_back(k.pos);
+    }
+  }
+  for (int j = 0; j < static_cast<int>(D.size()); ++j)
+    if (!(*taken)[j] && Inside(to_view, {D[j].u_px, D[j].v_px})) {
+      dj.push_back(j);
+      dp.emplace_back(D[j].u_px, D[j].v_px);
+    }
+  if (dp.empty()) return;
+  AssociationOptions strict = opt.association;
+  strict.epipolar_tol_px *= 0.5;
+  strict.surface_tol_mm = opt.entering_depth_tol_mm;
+  const internal::SurfacePrior prior = FramePrior(key_view, frame);
+  std::vector<std::optional<Eigen::Vector3d>> expected;
+  for (size_t i = 0; i < px.size(); ++i)
+    expected.push_back(ExpectedAt(prior, key_view, markers[i], px[i], frame));
+  const ViewAssociation a =
+      AssociateViews(*rig, rig_view[key_view], px, rig_view[to_view], dp, strict, expected);
+  for (size_t i = 0; i < entering; ++i) {
+    const int k = a.front_to_mirror[i];
+    if (k < 0 || a.ambiguous[i] || (*taken)[dj[k]] || !expected[i]) continue;
+    const Detection& d = D[dj[k]];
+    auto t = TriangulatePixels(*rig, {rig_view[key_view], rig_view[to_view]},
+                               {px[i], {d.u_px, d.v_px}});
+    if (!t || (t->point_mm - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
+    (*taken)[dj[k]] = true;
+    TrackState& s = st[to_view][markers[i]];
+    s.active = false;
+    s.doubt = false;
+    Observe(s, {d.u_px, d.v_px}, &d, d.partial ? TrackStatus::kPartial : TrackStatus::kTracked);
+    if (s.ref_area <= 0) s.ref_area = d.area_px;
+  }
 }
 
 void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets, int frame) {
