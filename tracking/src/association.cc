@@ -177,6 +177,7 @@ ViewAssociation AssociateViews(const Rig& rig, int front_view,
   ViewAssociation out;
   out.front_to_mirror.assign(nf, -1);
   out.ambiguous.assign(nf, false);
+  out.point_mm.assign(nf, Eigen::Vector3d::Zero());
   const double tol = opt.epipolar_tol_px, stol = opt.surface_tol_mm;
   const auto found = FindPairCandidates(rig, front_view, front, mirror_view, mirror, opt);
   // (A) By reprojection error alone: cost (err / tol)^2. A pair is ambiguous when another
@@ -237,8 +238,13 @@ ViewAssociation AssociateViews(const Rig& rig, int front_view,
     }
   }
   std::vector<bool> used(nm, false);
-  for (int i = 0; i < nf; ++i)
-    if (out.front_to_mirror[i] >= 0) used[out.front_to_mirror[i]] = true;
+  for (int i = 0; i < nf; ++i) {
+    const int j = out.front_to_mirror[i];
+    if (j < 0) continue;
+    used[j] = true;
+    for (const PairCandidate& c : found[i])
+      if (c.mirror == j) out.point_mm[i] = c.point_mm;
+  }
   for (int j = 0; j < nm; ++j)
     if (!used[j]) out.unmatched_mirror.push_back(j);
   return out;

@@ -37,7 +37,7 @@ std::optional<SurfacePrediction> SurfacePrior::Predict(const Ray3d& ray, cv::Poi
       sw += w[i];
       centre += w[i] * samples_[near[i].second].point_mm;
     }
-    int kept = static_cast<int>(std::count(keep.begin(), keep.end(), true));
+    const int kept = static_cast<int>(std::count(keep.begin(), keep.end(), true));
     if (kept < 3 || sw <= 0) return std::nullopt;
     centre /= sw;
     Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
@@ -50,24 +50,22 @@ std::optional<SurfacePrediction> SurfacePrior::Predict(const Ray3d& ray, cv::Poi
     // Neighbours nearly on a line span no plane: fall back to the plane facing the ray.
     normal = ev(1) > 0.01 * ev(2) ? Eigen::Vector3d(es.eigenvectors().col(0))
                                        : Eigen::Vector3d(-ray.dir);
-    std::vector<double> res;
+    std::vector<double> res(k), kept_res;
     double s2 = 0;
     for (size_t i = 0; i < k; ++i) {
-      const double r = std::abs(normal.dot(samples_[near[i].second].point_mm - centre));
+      res[i] = std::abs(normal.dot(samples_[near[i].second].point_mm - centre));
       if (keep[i]) {
-        res.push_back(r);
-        s2 += w[i] * r * r;
+        kept_res.push_back(res[i]);
+        s2 += w[i] * res[i] * res[i];
       }
     }
     rms = std::sqrt(s2 / sw);
     if (pass == 0) {
-      std::vector<double> sorted = res;
-      std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-      const double limit = std::max(4.0, 3.0 * sorted[sorted.size() / 2]);
+      std::nth_element(kept_res.begin(), kept_res.begin() + kept_res.size() / 2, kept_res.end());
+      const double limit = std::max(4.0, 3.0 * kept_res[kept_res.size() / 2]);
       int dropped = 0;
       for (size_t i = 0; i < k; ++i) {
-        const double r = std::abs(normal.dot(samples_[near[i].second].point_mm - centre));
-        if (r > limit && dropped < 2 && kept - dropped > 3) {
+        if (res[i] > limit && dropped < 2 && kept - dropped > 3) {
           keep[i] = false;
           ++dropped;
         }
@@ -85,9 +83,7 @@ std::optional<SurfacePrediction> SurfacePrior::Predict(const Ray3d& ray, cv::Poi
   // A face is curved (a plane through the neighbours lies a few mm behind a cheek): with
   // enough neighbours, fit the height above that plane as a quadric of the in-plane
   // coordinates and intersect the ray with it (a few Newton steps from the plane's point).
-  int kept = 0;
-  for (size_t i = 0; i < k; ++i) kept += keep[i] ? 1 : 0;
-  if (kept >= 8) {
+  if (std::count(keep.begin(), keep.end(), true) >= 8) {
     Eigen::Vector3d e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
     Eigen::Matrix<double, 6, 6> A = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();

@@ -238,8 +238,6 @@ struct Tracker::Impl {
     return cv::Point2d(p->x(), p->y());
   }
 
-  // Triangulates every marker from the views that observed it this frame; flags mirror
-  // observations that disagree with the front.
   // How far a front/mirror pair may miss the reflection model this frame: five times the
   // median miss of this frame's tracked pairs (how good the calibration and the centres are),
   // at least 0.8 px and at most consistency_tol_px. A track that slid onto a neighbour's dot
@@ -251,6 +249,8 @@ struct Tracker::Impl {
     return std::clamp(5 * errs[errs.size() / 2], 0.8, opt.consistency_tol_px);
   }
 
+  // Triangulates every marker from the views that observed it this frame; flags mirror
+  // observations that disagree with the front.
   void CrossViewCheck(int frame, const Tracks2D* tracks) {
     (void)tracks;
     if (!rig) return;
@@ -963,9 +963,7 @@ void Tracker::Impl::PairEntering(int key_view, int to_view, const std::vector<De
     const int k = a.front_to_mirror[i];
     if (k < 0 || a.ambiguous[i] || (*taken)[dj[k]] || !expected[i]) continue;
     const Detection& d = D[dj[k]];
-    auto t = TriangulatePixels(*rig, {rig_view[key_view], rig_view[to_view]},
-                               {px[i], {d.u_px, d.v_px}});
-    if (!t || (t->point_mm - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
+    if ((a.point_mm[i] - *expected[i]).norm() > opt.entering_depth_tol_mm) continue;
     (*taken)[dj[k]] = true;
     TrackState& s = st[to_view][markers[i]];
     s.active = false;
@@ -978,11 +976,7 @@ void Tracker::Impl::PairEntering(int key_view, int to_view, const std::vector<De
 void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets, int frame) {
   if (!rig) return;
   // The surface this frame's settled markers describe (triangulated by CrossViewCheck).
-  std::vector<internal::SurfaceSample> samples;
-  for (int m = 0; m < NumMarkers(); ++m)
-    if (X[m] && X_frame[m] == frame && st[front][m].active && IsObserved(st[front][m].status))
-      samples.push_back({m, st[front][m].pos, *X[m]});
-  const internal::SurfacePrior prior(std::move(samples));
+  const internal::SurfacePrior prior = FramePrior(front, frame);
   const double stol = opt.association.surface_tol_mm;
   for (int v = 0; v < NumViews(); ++v) {
     if (v == front) continue;
@@ -1008,17 +1002,16 @@ void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets
       if (!s.exists || !s.doubt || !s.active || !s.editable) continue;
       if (!f.active || !IsObserved(f.status)) continue;
       if (rays.empty()) rays = PixelRays3d(*rig, rig_view[v], dp);
-      const auto cands =
-          FindPairCandidates(*rig, rig_view[front], {f.pos}, {PixelRay3d(*rig, rig_view[front], f.pos)},
-                             rig_view[v], dp, rays, opt.association)[0];
+      const Ray3d front_ray = PixelRay3d(*rig, rig_view[front], f.pos);
+      const auto cands = FindPairCandidates(*rig, rig_view[front], {f.pos}, {front_ray},
+                                            rig_view[v], dp, rays, opt.association)[0];
       const PairCandidate* mine = nullptr;
       for (const PairCandidate& c : cands)
         if (owner[c.mirror] == m) mine = &c;
       if (!mine || mine->err_px > pair_tol_px) continue;
       // With a surface to compare with, the pairing must lie on it and every unexplained
       // rival clearly off it; without one, there must be no unexplained rival at all.
-      const auto expected = Expected(prior, PixelRay3d(*rig, rig_view[front], f.pos), f.pos, m,
-                                     stol);
+      const auto expected = Expected(prior, front_ray, f.pos, m, stol);
       const double mine_mm = expected ? (mine->point_mm - *expected).norm() : 0.0;
       // Without a surface, a lone pair is no proof: a dot the front does not see (the right
       // partner hidden in this mirror) can sit on the curve alone.

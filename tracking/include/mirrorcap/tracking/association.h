@@ -87,6 +87,8 @@ std::vector<std::vector<PairCandidate>> FindPairCandidates(
 // Result of associating one mirror view with the front view.
 struct ViewAssociation {
   std::vector<int> front_to_mirror;  // per front detection: mirror detection index or -1
+  std::vector<Eigen::Vector3d> point_mm;  // per front detection: the pair's triangulated point
+                                          // (camera frame; where front_to_mirror >= 0)
   std::vector<bool> ambiguous;       // per front detection: a close second candidate exists
   std::vector<int> unmatched_mirror; // mirror detections with no front partner
 };
