@@ -11,26 +11,16 @@
 #include <nlohmann/json.hpp>
 
 #include "mirrorcap/calib/rig.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out;  // stdout and stderr
-};
+using Result = test_util::ShellResult;
 
 Result RunCli(const std::string& args) {
-  const std::string cmd = std::string(MIRRORCAP_BINARY_DIR) + "/mirrorcap " + args + " 2>&1";
-  Result r;
-  FILE* p = ::popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  while (size_t n = std::fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
-  const int status = ::pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+  return test_util::Shell(test_util::MirrorcapBinary() + " " + args);
 }
 
 const fs::path kCalib = fs::path(MIRRORCAP_SOURCE_DIR) / "fixtures" / "data" / "calib";

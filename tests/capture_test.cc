@@ -9,18 +9,14 @@
 
 #include "mirrorcap/capture/frame_source.h"
 #include "mirrorcap/common/errors.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 using namespace mirrorcap;
 
 namespace {
 
-fs::path TempDir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("mirrorcap_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path TempDir(const std::string& name) { return test_util::ScratchDir(name); }
 
 // A frame whose content encodes its index, so any off-by-one in replay shows.
 cv::Mat NumberedFrame(int index, cv::Size size, int depth = CV_8U) {

@@ -6,17 +6,13 @@
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/common/errors.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 using namespace mirrorcap;
 
 namespace {
-fs::path TempDir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("mirrorcap_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path TempDir(const std::string& name) { return test_util::ScratchDir(name); }
 }  // namespace
 
 TEST(AtomicFile, WritesAndReplaces) {

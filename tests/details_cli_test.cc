@@ -18,33 +18,17 @@
 #include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/tracking/session.h"
 #include "mirrorcap/tracking/tracks.h"
+#include "test_util.h"
 
 namespace mirrorcap {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::string ReadAll(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-struct CliRun {
-  int code;
-  std::string out, err;
-};
-
 fs::path TmpRoot() { return fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("details_cli_" + std::to_string(::getpid())); }
 
-CliRun Cli(const std::string& args) {
-  const fs::path out = TmpRoot() / "stdout.txt", err = TmpRoot() / "stderr.txt";
-  const std::string cmd = std::string(MIRRORCAP_BINARY_DIR) + "/mirrorcap " + args + " >" +
-                          out.string() + " 2>" + err.string();
-  const int status = std::system(cmd.c_str());
-  return {WEXITSTATUS(status), ReadAll(out), ReadAll(err)};
-}
+using test_util::CliRun;
+CliRun Cli(const std::string& args) { return test_util::RunMirrorcap(args, TmpRoot()); }
 
 // The last non-empty line of stderr (the progress bar uses '\r' lines before it).
 std::string LastLine(const std::string& s) {

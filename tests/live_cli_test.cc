@@ -16,30 +16,15 @@ using namespace live_test;
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out;  // stdout and stderr
-};
-
-// Runs a shell command line (the emulation is inherited through LD_PRELOAD).
-Result Shell(const std::string& line) {
-  Result r;
-  FILE* p = popen(("{ " + line + "; } 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using test_util::Shell;
+using Result = test_util::ShellResult;
 
 // Shell snippet: waits (up to 20 s) until the take has started (its metadata exists).
 std::string WaitFor(const fs::path& file) {
   return "for i in $(seq 200); do [ -f " + file.string() + " ] && break; sleep 0.1; done; ";
 }
 
-std::string Cli() { return std::string(MIRRORCAP_BINARY_DIR) + "/mirrorcap"; }
+std::string Cli() { return test_util::MirrorcapBinary(); }
 
 }  // namespace
 

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "mirrorcap/common/errors.h"
+#include "test_util.h"
 
 namespace live_test {
 
@@ -47,11 +48,7 @@ class FakeEnv {
 };
 
 inline std::filesystem::path TempDir(const std::string& name) {
-  auto dir = std::filesystem::temp_directory_path() /
-             ("mirrorcap_live_" + name + "_" + std::to_string(::getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return dir;
+  return test_util::ScratchDir("live_" + name);
 }
 
 inline void ExpectInputError(const std::function<void()>& f, const std::string& needle) {

@@ -12,6 +12,7 @@
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/tracking/session.h"
+#include "test_util.h"
 #include "tracking_memory_source.h"
 #include "tracking_synth.h"
 
@@ -20,30 +21,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-struct Result {
-  int code = -1;
-  std::string out;
-};
+using test_util::Shell;
+using Result = test_util::ShellResult;
 
-Result Shell(const std::string& line) {
-  Result r;
-  FILE* p = popen((line + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof(buf), p)) r.out.append(buf, n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
-std::string Cli() { return std::string(MIRRORCAP_BINARY_DIR) + "/mirrorcap"; }
+std::string Cli() { return test_util::MirrorcapBinary(); }
 
 // A take of 8 frames, 24 markers, three views; layout.json and rig.json beside it.
 class TrackCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    root_ = fs::path(MIRRORCAP_BINARY_DIR) / ("tracking_cli_tmp_" + std::to_string(::getpid()));
-    fs::remove_all(root_);
+    root_ = test_util::ScratchDir("tracking_cli");
     fs::create_directories(root_ / "frames");
     synth::SynthScene scene(24, true);
     synth::MemorySource src(scene, 8, 1.0);

@@ -16,6 +16,7 @@
 #include "mirrorcap/tracking/session.h"
 #include "mirrorcap/tracking/tracker.h"
 #include "tracking_memory_source.h"
+#include "test_util.h"
 #include "tracking_synth.h"
 
 using namespace mirrorcap;
@@ -39,12 +40,7 @@ Tracks2D SmallTracks() {
   return t;
 }
 
-fs::path TempDir(const std::string& name) {
-  const fs::path d = fs::path(MIRRORCAP_BINARY_DIR) / ("tracking_session_tmp_" + std::to_string(::getpid())) / name;
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
+fs::path TempDir(const std::string& name) { return test_util::ScratchDir("tracking_session_" + name); }
 
 ViewLayout TwoViewLayout() {
   ViewLayout l;

@@ -14,6 +14,7 @@
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/tracking/tracks.h"
+#include "test_util.h"
 #include "trajectories_readers.h"
 #include "trajectories_synthetic.h"
 
@@ -22,33 +23,15 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ReadAll(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-struct CliRun {
-  int code;
-  std::string out, err;
-};
-
-CliRun Cli(const std::string& args, const fs::path& dir) {
-  const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-  const std::string cmd = std::string(MIRRORCAP_BINARY_DIR) + "/mirrorcap " + args + " >" +
-                          out.string() + " 2>" + err.string();
-  const int status = std::system(cmd.c_str());
-  return {WEXITSTATUS(status), ReadAll(out), ReadAll(err)};
-}
+using test_util::CliRun;
+const auto& Cli = test_util::RunMirrorcap;
 
 constexpr int kFrames = 8;
 constexpr int kMarkers = 6;
 
 // A session: rig.json, tracks2d.csv from projected truth (0.1 px noise), frames/.
 fs::path MakeSession(const std::string& name, const Rig& rig, bool all_views = true) {
-  const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("trajectories_cli_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
+  const fs::path dir = test_util::ScratchDir("trajectories_cli_" + name);
   fs::create_directories(dir / "frames");
   WriteJsonAtomic(dir / "rig.json", RigToJson(rig));
   const cv::Mat black(rig.image_size, CV_8UC3, cv::Scalar::all(0));
@@ -85,7 +68,7 @@ TEST(TrajectoriesCli, ReconstructsToCsvC3dAndTrc) {
                           (dir / "t.csv").string(), dir);
   ASSERT_EQ(csv.code, 0) << csv.err;
   EXPECT_NE(csv.out.find("measured: 48"), std::string::npos) << csv.out;
-  std::istringstream in(ReadAll(dir / "t.csv"));
+  std::istringstream in(test_util::ReadFile(dir / "t.csv"));
   std::string line;
   std::getline(in, line);
   EXPECT_EQ(line, "frame,time_s,marker,x_mm,y_mm,z_mm,rms_px,views");
@@ -106,7 +89,7 @@ TEST(TrajectoriesCli, ReconstructsToCsvC3dAndTrc) {
   const CliRun c3d = Cli("reconstruct --session " + dir.string() + " --out " +
                           (dir / "t.c3d").string() + " --smooth 5 --fill-gaps 3", dir);
   ASSERT_EQ(c3d.code, 0) << c3d.err;
-  const testing::C3dFile f = testing::ReadC3d(ReadAll(dir / "t.c3d"));
+  const testing::C3dFile f = testing::ReadC3d(test_util::ReadFile(dir / "t.c3d"));
   EXPECT_EQ(f.points.labels.size(), static_cast<size_t>(kMarkers));
   EXPECT_EQ(f.points.frame_count, kFrames);
   EXPECT_FLOAT_EQ(f.points.rate_hz, 30.f);
@@ -114,7 +97,7 @@ TEST(TrajectoriesCli, ReconstructsToCsvC3dAndTrc) {
   const CliRun trc = Cli("reconstruct --session " + dir.string() + " --out " +
                           (dir / "t.trc").string() + " --frame head:m0,m1,m2,m3", dir);
   ASSERT_EQ(trc.code, 0) << trc.err;
-  const testing::TrcFile r = testing::ReadTrc(ReadAll(dir / "t.trc"));
+  const testing::TrcFile r = testing::ReadTrc(test_util::ReadFile(dir / "t.trc"));
   EXPECT_EQ(r.header.at("Units"), "mm");
   EXPECT_EQ(r.markers.size(), static_cast<size_t>(kMarkers));
   // The head markers move rigidly (a translation): in the head frame they stand still.

@@ -11,6 +11,7 @@
 
 #include "mirrorcap/common/errors.h"
 #include "mirrorcap/trajectories/export.h"
+#include "test_util.h"
 #include "trajectories_readers.h"
 
 namespace mirrorcap {
@@ -18,19 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string ReadAll(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-fs::path TempDir(const std::string& name) {
-  const fs::path dir = fs::path(MIRRORCAP_BINARY_DIR) / "test_tmp" / ("trajectories_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path TempDir(const std::string& name) { return test_util::ScratchDir("trajectories_" + name); }
 
 // A take with measured, interpolated, smoothed and missing points.
 Trajectories Sample(int frames = 6, int markers = 3, unsigned seed = 1) {
@@ -238,9 +227,9 @@ TEST(TrajectoriesExport, FilesAreWrittenAtomicallyAndBadInputIsClear) {
     WriteTrajectories(dir / name, t);
     EXPECT_TRUE(fs::exists(dir / name));
   }
-  EXPECT_EQ(ReadAll(dir / "t.csv"), TrajectoriesToCsv(t));
-  EXPECT_EQ(ReadAll(dir / "t.C3D"), EncodeC3d(TrajectoriesToC3d(t)));
-  EXPECT_EQ(ReadAll(dir / "t.trc"), TrajectoriesToTrc(t, "t.trc"));
+  EXPECT_EQ(test_util::ReadFile(dir / "t.csv"), TrajectoriesToCsv(t));
+  EXPECT_EQ(test_util::ReadFile(dir / "t.C3D"), EncodeC3d(TrajectoriesToC3d(t)));
+  EXPECT_EQ(test_util::ReadFile(dir / "t.trc"), TrajectoriesToTrc(t, "t.trc"));
   EXPECT_THROW(WriteTrajectories(dir / "t.txt", t), InputError);
   EXPECT_THROW(WriteTrajectories(dir / "no" / "such" / "t.csv", t), InputError);
 
