@@ -207,6 +207,16 @@ struct Tracker::Impl {
     return editable.empty() || editable.count({layout.views[v].name, labels[m]}) > 0;
   }
 
+  // Forgets every marker and track and starts over on `frame` (Initialize, Seed).
+  void Restart(const cv::Mat& frame) {
+    labels.clear();
+    X.clear();
+    X_frame.clear();
+    st.assign(NumViews(), {});
+    gray.release();
+    UpdateGray(frame);
+  }
+
   void UpdateGray(const cv::Mat& frame) {
     prev_gray = gray;
     gray = cv::Mat();  // a fresh buffer: prev_gray keeps the old one
@@ -456,12 +466,7 @@ void Tracker::SetEditable(const std::set<std::pair<std::string, std::string>>& e
 
 InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* tracks) {
   Impl& I = *impl_;
-  I.labels.clear();
-  I.X.clear();
-  I.X_frame.clear();
-  I.st.assign(I.NumViews(), {});
-  I.gray.release();
-  I.UpdateGray(frame);
+  I.Restart(frame);
   const auto dets = I.detector.Detect(frame);
   InitReport rep;
   rep.frame = frame_index;
@@ -562,12 +567,7 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
 
 void Tracker::Seed(const cv::Mat& frame, const Tracks2D& tracks, int frame_index, int direction) {
   Impl& I = *impl_;
-  I.labels.clear();
-  I.X.clear();
-  I.X_frame.clear();
-  I.st.assign(I.NumViews(), {});
-  I.gray.release();
-  I.UpdateGray(frame);
+  I.Restart(frame);
   for (const std::string& m : tracks.Markers()) I.AddMarker(m);
   const std::vector<std::string> markers = I.labels;
   for (int v = 0; v < I.NumViews(); ++v) {
