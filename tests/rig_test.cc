@@ -4,12 +4,16 @@
 
 #include <opencv2/calib3d.hpp>
 
+#include "mirrorcap/calib/calibration.h"
 #include "mirrorcap/calib/camera_model.h"
 #include "mirrorcap/calib/rig.h"
+#include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/common/errors.h"
+#include "test_util.h"
 
 using namespace mirrorcap;
 using nlohmann::json;
+namespace fs = std::filesystem;
 
 namespace {
 Rig ExampleRig() {
@@ -88,4 +92,58 @@ TEST(RigJson, RejectsBadFieldsNamingThem) {
   json d = j; d["views"][1]["plane"]["normal"] = {1, 1, 0}; expect_error(d, "unit");
   json e = j; e["image_size"] = {0, 10}; expect_error(e, "image_size");
   json f = j; f["views"][2]["name"] = "left"; expect_error(f, "duplicate");
+}
+
+// Issue 18: a rig with d <= 0, a principal point far outside the image, absurd distortion or
+// an unsafe view name is refused, naming the field.
+TEST(RigJson, RejectsAbsurdValuesNamingTheField) {
+  json j = RigToJson(ExampleRig());
+  auto expect_error = [](json bad, const std::string& needle) {
+    try {
+      RigFromJson(bad, "rig.json");
+      ADD_FAILURE() << "expected an error mentioning " << needle;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  json a = j; a["views"][1]["plane"]["d"] = 0.0; expect_error(a, "plane.d");
+  json b = j; b["views"][1]["plane"]["d"] = -300.0; expect_error(b, "plane.d");
+  json c = j; c["camera"]["cx"] = 1e9; expect_error(c, "'cx'");
+  json d = j; d["camera"]["cy"] = -2000.0; expect_error(d, "'cy'");
+  json e = j; e["camera"]["dist"][0] = 1e6; expect_error(e, "k1");
+  json f = j; f["camera"]["dist"][3] = 5.0; expect_error(f, "p2");
+  json g = j; g["views"][0]["name"] = "../escaped"; expect_error(g, "'name'");
+  json h = j; h["camera"]["fx"] = 1e12; expect_error(h, "fx");
+  json k = j; k["image_size"] = {100000, 720}; expect_error(k, "image_size");
+  // Unknown image size (the CLI's probe for a camera-only --intrinsics file) keeps cx, fx.
+  json probe = j; probe["image_size"] = {1, 1};
+  EXPECT_NO_THROW(RigFromJson(probe, "cam.json"));
+}
+
+// Issue 18: --intrinsics of another image size are refused (field named) before anything is
+// adjusted, fixed or not; the CLI passes IntrinsicsFile::image_size as
+// known_intrinsics_image_size.
+TEST(RigJson, IntrinsicsOfAnotherImageSizeAreRefused) {
+  const fs::path dir = test_util::ScratchDir("rig_intrinsics");
+  json j = RigToJson(ExampleRig());
+  WriteJsonAtomic(dir / "cam.json", j);
+  IntrinsicsFile f = LoadIntrinsicsFile(dir / "cam.json");
+  ASSERT_TRUE(f.image_size.has_value());
+  EXPECT_EQ(*f.image_size, cv::Size(1280, 720));
+  json camera_only = {{"camera", j["camera"]}};
+  WriteJsonAtomic(dir / "camera_only.json", camera_only);
+  EXPECT_FALSE(LoadIntrinsicsFile(dir / "camera_only.json").image_size.has_value());
+
+  CalibrationOptions options;
+  options.known_intrinsics = f.camera;
+  options.known_intrinsics_image_size = f.image_size;
+  options.fix_intrinsics = true;
+  const ViewLayout layout = WholeImageLayout({640, 360});
+  try {
+    CalibrateRig({}, layout, options);
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("'image_size' 1280x720 differs from the frames' 640x360"),
+              std::string::npos) << e.what();
+  }
 }

@@ -163,6 +163,14 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
     }
   }
   Require(front >= 0, "layout", "calibration needs a non-mirror (front) view");
+  if (options.known_intrinsics && options.known_intrinsics_image_size) {
+    const cv::Size k = *options.known_intrinsics_image_size;
+    Require(k == layout.image_size, "--intrinsics",
+            "field 'image_size' " + std::to_string(k.width) + "x" + std::to_string(k.height) +
+                " differs from the frames' " + std::to_string(layout.image_size.width) + "x" +
+                std::to_string(layout.image_size.height) +
+                " (intrinsics are in pixels of the image they were calibrated at)");
+  }
 
   // Which frames saw the board in which view.
   CalibrationResult result;
@@ -445,8 +453,15 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
     acc.second += 1;
     result.residuals.push_back({obs_frame[k], v, ba.residuals_px[k].x(), ba.residuals_px[k].y()});
   }
+  // A view none of whose boards survived the adjustment has nothing behind its plane (or, for
+  // the front view, behind the camera): refuse rather than write "RMS nan px over 0 frames".
   for (int v = 0; v < num_views; ++v) {
-    result.rms_px[layout.views[v].name] = count_v[v] ? std::sqrt(sum_v[v] / count_v[v]) : NAN;
+    Require(count_v[v] > 0, "calibration",
+            "view '" + layout.views[v].name + "': no board in this view fits the adjusted model " +
+                "(0 of " + std::to_string(seen[v].size()) + " frames used: " + FrameList(seen[v]) +
+                "), so its " + (layout.views[v].mirror ? "mirror plane" : "camera model") +
+                " cannot be trusted; check --intrinsics and the layout");
+    result.rms_px[layout.views[v].name] = std::sqrt(sum_v[v] / count_v[v]);
   }
   result.rms_px["all"] = std::sqrt(sum_all / std::max<size_t>(1, problem.observations.size()));
   result.frames_used = static_cast<int>(problem.poses.size());

@@ -1,5 +1,6 @@
 #include "mirrorcap/calib/rig.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <nlohmann/json.hpp>
@@ -7,6 +8,7 @@
 #include "mirrorcap/calib/camera_model.h"
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 using nlohmann::json;
@@ -74,6 +76,8 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
   rig.image_size = {j["image_size"][0].get<int>(), j["image_size"][1].get<int>()};
   Require(rig.image_size.width > 0 && rig.image_size.height > 0, ctx,
           "field 'image_size' must be positive");
+  Require(rig.image_size.width <= kMaxImageSide && rig.image_size.height <= kMaxImageSide, ctx,
+          "field 'image_size' is larger than " + std::to_string(kMaxImageSide) + " per side");
   Require(j.contains("camera") && j["camera"].is_object(), ctx, "field 'camera' is missing");
   const json& cam = j["camera"];
   const std::string cam_ctx = ctx + ": camera";
@@ -84,12 +88,40 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
   Require(rig.camera.fx > 0 && rig.camera.fy > 0, cam_ctx, "focal lengths must be positive");
   Require(cam.contains("dist") && cam["dist"].is_array() && cam["dist"].size() == 5, cam_ctx,
           "field 'dist' must be [k1, k2, p1, p2, k3]");
+  static const char* kDistNames[5] = {"k1", "k2", "p1", "p2", "k3"};
   for (int i = 0; i < 5; ++i) {
     Require(cam["dist"][i].is_number(), cam_ctx, "field 'dist' must hold numbers");
     rig.camera.dist[i] = cam["dist"][i].get<double>();
+    // Radial terms of real lenses stay within a few units (wide angle: tens), tangential ones
+    // within a few hundredths; beyond these the model is not a lens.
+    const double limit = (i == 2 || i == 3) ? kMaxTangentialDistortion : kMaxRadialDistortion;
+    Require(std::isfinite(rig.camera.dist[i]) && std::abs(rig.camera.dist[i]) <= limit, cam_ctx,
+            std::string("field 'dist' ") + kDistNames[i] + " = " + std::to_string(rig.camera.dist[i]) +
+                " is outside [-" + std::to_string(static_cast<int>(limit)) + ", " +
+                std::to_string(static_cast<int>(limit)) + "]");
+  }
+  // A camera-only file for `calibrate --intrinsics` without an image_size reaches here as 1x1
+  // (the CLI's probe); focal lengths and principal point cannot be judged then.
+  if (rig.image_size != cv::Size(1, 1)) {
+    const double side = std::max(rig.image_size.width, rig.image_size.height);
+    Require(rig.camera.fx <= kMaxFocalPerSide * side && rig.camera.fy <= kMaxFocalPerSide * side,
+            cam_ctx, "focal lengths 'fx', 'fy' are absurdly large for the image_size (more than " +
+                         std::to_string(static_cast<int>(kMaxFocalPerSide)) + "x its longer side)");
+    const double w = rig.image_size.width, h = rig.image_size.height;
+    Require(rig.camera.cx >= -0.5 * w && rig.camera.cx <= 1.5 * w, cam_ctx,
+            "field 'cx' = " + std::to_string(rig.camera.cx) +
+                " is far outside the image (allowed -W/2 .. 3W/2 for image_size " +
+                std::to_string(rig.image_size.width) + "x" + std::to_string(rig.image_size.height) + ")");
+    Require(rig.camera.cy >= -0.5 * h && rig.camera.cy <= 1.5 * h, cam_ctx,
+            "field 'cy' = " + std::to_string(rig.camera.cy) +
+                " is far outside the image (allowed -H/2 .. 3H/2 for image_size " +
+                std::to_string(rig.image_size.width) + "x" + std::to_string(rig.image_size.height) + ")");
   }
   Require(j.contains("views") && j["views"].is_array() && !j["views"].empty(), ctx,
           "field 'views' must be a non-empty array");
+  Require(j["views"].size() <= kMaxRigViews, ctx,
+          "field 'views' has " + std::to_string(j["views"].size()) + " views, more than " +
+              std::to_string(kMaxRigViews));
   for (size_t i = 0; i < j["views"].size(); ++i) {
     const json& v = j["views"][i];
     const std::string vctx = ctx + ": views[" + std::to_string(i) + "]";
@@ -99,6 +131,9 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
             "field 'mirror' must be true or false");
     RigView view;
     view.name = v["name"].get<std::string>();
+    std::string name_why;
+    Require(IsSafeName(view.name, &name_why), vctx,
+            "field 'name' " + QuoteInput(view.name) + " " + name_why);
     view.mirror = v["mirror"].get<bool>();
     Require(rig.ViewIndex(view.name) < 0, vctx, "duplicate view name '" + view.name + "'");
     if (view.mirror) {
@@ -113,7 +148,16 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
         n[k] = p["normal"][k].get<double>();
       }
       Require(std::abs(n.norm() - 1.0) < 1e-3, vctx, "field 'plane.normal' must be a unit vector");
-      MirrorPlane plane{n, GetNumber(p, "d", vctx + ": plane")};
+      const double d = GetNumber(p, "d", vctx + ": plane");
+      // d is the distance from the camera centre to the plane along the normal (mm): a mirror
+      // through or behind the camera centre reflects nothing the camera sees.
+      Require(d > 0, vctx,
+              "field 'plane.d' = " + std::to_string(d) +
+                  " must be positive (mm from the camera centre to the mirror, along 'normal')");
+      Require(d <= kMaxMirrorDistanceMm, vctx,
+              "field 'plane.d' = " + std::to_string(d) + " mm is absurdly far (more than " +
+                  std::to_string(static_cast<int>(kMaxMirrorDistanceMm)) + " mm)");
+      MirrorPlane plane{n, d};
       view.plane = plane.Canonical();
     } else {
       Require(!v.contains("plane"), vctx, "a non-mirror view has no 'plane'");
@@ -125,6 +169,22 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
 
 Rig LoadRig(const std::filesystem::path& path) {
   return RigFromJson(ReadJsonFile(path), path.string());
+}
+
+IntrinsicsFile LoadIntrinsicsFile(const std::filesystem::path& path) {
+  const json j = ReadJsonFile(path);
+  const std::string ctx = path.string();
+  Require(j.is_object() && j.contains("camera") && j["camera"].is_object(), ctx,
+          "field 'camera' is missing");
+  IntrinsicsFile f;
+  json probe = {{"image_size", {1, 1}},
+                {"camera", j["camera"]},
+                {"views", {{{"name", "front"}, {"mirror", false}}}}};
+  if (j.contains("image_size")) probe["image_size"] = j["image_size"];
+  const Rig rig = RigFromJson(probe, ctx);
+  f.camera = rig.camera;
+  if (j.contains("image_size")) f.image_size = rig.image_size;
+  return f;
 }
 
 json RigToJson(const Rig& rig) {

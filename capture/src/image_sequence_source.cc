@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 namespace fs = std::filesystem;
@@ -42,15 +43,20 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
     // Un-numbered images (a mask, a thumbnail) are not frames; numbered ones of another
     // prefix are, and make the folder ambiguous (below).
     if (!std::regex_match(stem, m, kNumbered)) continue;
-    groups[{m[1].str(), p.extension().string()}].push_back({std::stoll(m[2].str()), p});
+    // Leading zeros are padding; more than 15 significant digits is no frame number.
+    const std::string digits = m[2].str();
+    const size_t first_digit = std::min(digits.find_first_not_of('0'), digits.size() - 1);
+    Require(digits.size() - first_digit <= 15, p.string(),
+            "frame number " + QuoteInput(digits) + " in the file name is too long");
+    groups[{m[1].str(), p.extension().string()}].push_back({std::stoll(digits.substr(first_digit)), p});
   }
   Require(!ec, folder.string(), "cannot list folder: " + ec.message());
   Require(!groups.empty(), folder.string(), "no numbered PNG, JPEG or TIFF images in the folder");
   if (groups.size() > 1) {
     auto a = groups.begin(), b = std::next(groups.begin());
-    throw InputError(folder.string() + ": mixed image sequences in one folder ('" +
-                     a->first.first + "*" + a->first.second + "' and '" + b->first.first + "*" +
-                     b->first.second + "')");
+    throw InputError(folder.string() + ": mixed image sequences in one folder (" +
+                     QuoteInput(a->first.first + "*" + a->first.second) + " and " +
+                     QuoteInput(b->first.first + "*" + b->first.second) + ")");
   }
   std::vector<Numbered>& frames = groups.begin()->second;
   std::sort(frames.begin(), frames.end(),
@@ -63,6 +69,10 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
                 frames[i - 1].path.filename().string() + " to " +
                 frames[i].path.filename().string() + ")");
   }
+  // Frame index = file number - the first file's number (docs/layout.md); Describe() names
+  // the first file whenever that number is not 0, so a folder that lost its first file (or is
+  // numbered from 1) never shifts frame indices unseen.
+  first_number_ = frames.front().number;
   for (auto& f : frames) files_.push_back(std::move(f.path));
   cv::Mat first = Load(0);
   size_ = first.size();
@@ -70,12 +80,25 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
 }
 
 std::string ImageSequenceSource::Describe() const {
-  return folder_.string() + " (" + std::to_string(files_.size()) + " images)";
+  std::string d = folder_.string() + " (" + std::to_string(files_.size()) + " images";
+  if (first_number_ != 0) {
+    d += ", " + files_.front().filename().string() + " .. " + files_.back().filename().string() +
+         " as frames 0.." + std::to_string(files_.size() - 1) + ": frame index = file number - " +
+         std::to_string(first_number_);
+  }
+  return d + ")";
 }
 
 cv::Mat ImageSequenceSource::Load(int index) const {
   const fs::path& file = files_.at(index);
-  cv::Mat image = cv::imread(file.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  CheckImageHeaderSize(file, "frame " + std::to_string(index));
+  cv::Mat image;
+  try {
+    image = cv::imread(file.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError(file.string() + ": frame " + std::to_string(index) +
+                     " cannot be decoded (" + QuoteInput(e.err, 120) + ")");
+  }
   if (image.empty()) {
     throw InputError(file.string() + ": frame " + std::to_string(index) +
                      " cannot be read (missing, truncated or not an image)");

@@ -23,6 +23,7 @@ class ImageSequenceSource : public FrameSource {
 
   std::filesystem::path folder_;
   std::vector<std::filesystem::path> files_;
+  long long first_number_ = 0;  // file number of frame 0
   double fps_;
   cv::Size size_;
   int depth_ = -1;

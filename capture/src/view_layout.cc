@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
 #include <set>
 
 #include <nlohmann/json.hpp>
@@ -10,6 +12,7 @@
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 using nlohmann::json;
@@ -70,19 +73,36 @@ bool ValidateLayout(const ViewLayout& layout, std::string* why) {
   };
   if (layout.image_size.width <= 0 || layout.image_size.height <= 0)
     return fail("image_size must be positive");
+  if (layout.image_size.width > kMaxImageSide || layout.image_size.height > kMaxImageSide ||
+      static_cast<std::uint64_t>(layout.image_size.width) * layout.image_size.height >
+          kMaxImagePixels)
+    return fail("image_size " + std::to_string(layout.image_size.width) + "x" +
+                std::to_string(layout.image_size.height) + " is larger than the limit of " +
+                std::to_string(kMaxImagePixels) + " pixels or " + std::to_string(kMaxImageSide) +
+                " per side");
   if (layout.views.empty()) return fail("at least one view is needed");
+  if (layout.views.size() > kMaxLayoutViews)
+    return fail(std::to_string(layout.views.size()) + " views, more than " +
+                std::to_string(kMaxLayoutViews));
   std::set<std::string> names;
   for (size_t i = 0; i < layout.views.size(); ++i) {
     const ViewRegion& v = layout.views[i];
+    std::string name_why;
+    if (!IsSafeName(v.name, &name_why))
+      return fail("views[" + std::to_string(i) + "]: field 'name' " + QuoteInput(v.name) + " " +
+                  name_why);
     const std::string where = "view '" + v.name + "'";
-    if (v.name.empty()) return fail("views[" + std::to_string(i) + "] has an empty name");
     if (!names.insert(v.name).second) return fail("duplicate view name '" + v.name + "'");
     if (v.polygon.size() < 3) return fail(where + ": polygon needs at least 3 vertices");
+    if (v.polygon.size() > kMaxPolygonVertices)
+      return fail(where + ": polygon has " + std::to_string(v.polygon.size()) +
+                  " vertices, more than " + std::to_string(kMaxPolygonVertices));
     for (const auto& p : v.polygon) {
       if (!std::isfinite(p.x) || !std::isfinite(p.y) || p.x < -0.5 || p.y < -0.5 ||
           p.x > layout.image_size.width - 0.5 || p.y > layout.image_size.height - 0.5) {
-        return fail(where + ": polygon vertex (" + std::to_string(p.x) + ", " +
-                    std::to_string(p.y) + ") is outside the " +
+        char xy[64];
+        std::snprintf(xy, sizeof xy, "(%.6g, %.6g)", p.x, p.y);
+        return fail(where + ": polygon vertex " + xy + " is outside the " +
                     std::to_string(layout.image_size.width) + "x" +
                     std::to_string(layout.image_size.height) + " image");
       }
@@ -125,6 +145,9 @@ ViewLayout LayoutFromJson(const json& j, const std::string& ctx) {
           ctx, "field 'image_size' must be [W, H] integers");
   layout.image_size = {j["image_size"][0].get<int>(), j["image_size"][1].get<int>()};
   Require(j.contains("views") && j["views"].is_array(), ctx, "field 'views' must be an array");
+  Require(j["views"].size() <= kMaxLayoutViews, ctx,
+          "field 'views' has " + std::to_string(j["views"].size()) + " views, more than " +
+              std::to_string(kMaxLayoutViews));
   for (size_t i = 0; i < j["views"].size(); ++i) {
     const json& v = j["views"][i];
     const std::string vctx = ctx + ": views[" + std::to_string(i) + "]";
@@ -137,8 +160,14 @@ ViewLayout LayoutFromJson(const json& j, const std::string& ctx) {
             "field 'mirror' must be true or false");
     Require(v.contains("polygon") && v["polygon"].is_array(), vctx,
             "field 'polygon' must be an array of [x, y]");
+    Require(v["polygon"].size() <= kMaxPolygonVertices, vctx,
+            "field 'polygon' has " + std::to_string(v["polygon"].size()) +
+                " vertices, more than " + std::to_string(kMaxPolygonVertices));
     ViewRegion region;
     region.name = v["name"].get<std::string>();
+    std::string name_why;
+    Require(IsSafeName(region.name, &name_why), vctx,
+            "field 'name' " + QuoteInput(region.name) + " " + name_why);
     region.mirror = v["mirror"].get<bool>();
     for (const json& p : v["polygon"]) {
       Require(p.is_array() && p.size() == 2 && p[0].is_number() && p[1].is_number(), vctx,

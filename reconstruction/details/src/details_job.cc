@@ -1,5 +1,7 @@
 #include "mirrorcap/details/details_job.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 
@@ -10,6 +12,7 @@
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 #include "mirrorcap/details/transfer.h"
 
 namespace mirrorcap {
@@ -36,6 +39,51 @@ void MakeDir(const fs::path& dir) {
   fs::create_directories(dir, ec);
   Require(!ec, dir.string(), "cannot create folder: " + ec.message());
 }
+
+// A folder beside a job's outputs that the job writes into; Commit() moves everything into
+// the output folder (same file system, one rename per file). Without Commit() (the job threw)
+// the folder is removed, and so is the output folder if this job created it and it is empty:
+// a failing job leaves what was there before untouched and adds nothing.
+class StagingDir {
+ public:
+  explicit StagingDir(const fs::path& out_dir)
+      : out_(out_dir), created_out_(!fs::exists(out_dir)),
+        dir_(out_dir / (".staging-" + std::to_string(::getpid()))) {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+    MakeDir(dir_);
+  }
+  StagingDir(const StagingDir&) = delete;
+  StagingDir& operator=(const StagingDir&) = delete;
+  ~StagingDir() {
+    if (committed_) return;
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+    if (created_out_ && fs::is_empty(out_, ec)) fs::remove(out_, ec);
+  }
+  const fs::path& path() const { return dir_; }
+  void Commit() {
+    std::vector<fs::path> files;
+    for (const auto& e : fs::recursive_directory_iterator(dir_))
+      if (e.is_regular_file()) files.push_back(e.path());
+    for (const fs::path& f : files) {
+      const fs::path target = out_ / fs::relative(f, dir_);
+      MakeDir(target.parent_path());
+      std::error_code ec;
+      fs::rename(f, target, ec);
+      Require(!ec, target.string(), "cannot move the finished file into place: " + ec.message());
+    }
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+    committed_ = true;
+  }
+
+ private:
+  fs::path out_;
+  bool created_out_;
+  fs::path dir_;
+  bool committed_ = false;
+};
 
 struct RatioFrame {
   int frame = 0;
@@ -174,31 +222,37 @@ RatioJobSummary RunRatioJob(const DetailsInput& input, const RatioJobOptions& op
   CheckInput(input);
   RatioJobSummary s;
   KeyframeSequencer seq(input, options, &s);
-  MakeDir(out_dir / "ratio");
-  if (options.normals) MakeDir(out_dir / "normal");
-  WriteImage(out_dir / "ratio" / "mask.png", seq.extractor().mask());
+  // Written into a staging folder and moved in at the end: a frame that fails half-way leaves
+  // no EXRs of the frames before it (and no previous run's files replaced).
+  StagingDir staging(out_dir);
+  const fs::path stage = staging.path();
+  MakeDir(stage / "ratio");
+  if (options.normals) MakeDir(stage / "normal");
+  WriteImage(stage / "ratio" / "mask.png", seq.extractor().mask());
   const int total = seq.last() - seq.first() + 1;
   const cv::Mat& mask = seq.extractor().mask();
   const bool finished = seq.Run([&](const RatioFrame& r) {
-    WriteImage(out_dir / "ratio" / Indexed("ratio_%05d.exr", r.frame), r.ratio,
+    WriteImage(stage / "ratio" / Indexed("ratio_%05d.exr", r.frame), r.ratio,
                {cv::IMWRITE_EXR_TYPE, cv::IMWRITE_EXR_TYPE_FLOAT});
     if (options.previews) {
       cv::Mat p;
       r.ratio.convertTo(p, CV_16U, 32768.0);
-      WriteImage(out_dir / "ratio" / Indexed("preview_%05d.png", r.frame), p);
+      WriteImage(stage / "ratio" / Indexed("preview_%05d.png", r.frame), p);
     }
     if (options.confidence_maps) {
       cv::Mat c;
       r.confidence.convertTo(c, CV_8U, 255.0);
-      WriteImage(out_dir / "ratio" / Indexed("confidence_%05d.png", r.frame), c);
+      WriteImage(stage / "ratio" / Indexed("confidence_%05d.png", r.frame), c);
     }
     if (options.normals) {
-      WriteImage(out_dir / "normal" / Indexed("normal_%05d.png", r.frame),
+      WriteImage(stage / "normal" / Indexed("normal_%05d.png", r.frame),
                  NormalMapImage(r.luma, mask, options.normal));
     }
     ++s.frames_written;
     return !progress || progress(s.frames_written, total);
   });
+  // A cancelled job keeps the frames it finished (the summary says "cancelled").
+  staging.Commit();
   s.ok = finished;
   s.termination = finished ? "completed" : "cancelled";
   nlohmann::json j = {{"termination", s.termination},
@@ -253,7 +307,13 @@ TransferJobSummary RunTransferJob(const DetailsInput& input, const cv::Mat& targ
     if (!options.ratio_dir.empty()) {
       for (int f = first; f <= last; ++f) {
         const fs::path p = options.ratio_dir / Indexed("ratio_%05d.exr", f);
-        cv::Mat r = cv::imread(p.string(), cv::IMREAD_UNCHANGED);
+        CheckImageHeaderSize(p, "ratio image");
+        cv::Mat r;
+        try {
+          r = cv::imread(p.string(), cv::IMREAD_UNCHANGED);
+        } catch (const cv::Exception& e) {
+          throw InputError(p.string() + ": ratio image cannot be decoded (" + QuoteInput(e.err, 120) + ")");
+        }
         Require(!r.empty(), p.string(), "missing or unreadable ratio image");
         Require(r.type() == CV_32FC3 || r.type() == CV_32FC1, p.string(), "not a float32 ratio image");
         if (!emit(f, r)) return false;

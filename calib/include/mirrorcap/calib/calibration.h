@@ -30,6 +30,9 @@ class FrameSource;
 struct CalibrationOptions {
   TargetSpec target;
   std::optional<CameraIntrinsics> known_intrinsics;  // starting (or fixed) camera model
+  // The image size known_intrinsics were calibrated at (IntrinsicsFile::image_size), if known:
+  // CalibrateRig refuses intrinsics of another size than the layout's.
+  std::optional<cv::Size> known_intrinsics_image_size;
   bool fix_intrinsics = false;   // keep known_intrinsics exactly (needs known_intrinsics)
   bool fix_distortion = false;   // keep distortion at known_intrinsics' values (or zero)
   bool fix_k3 = false;           // keep k3 at its start value (0 without known_intrinsics)
@@ -82,7 +85,8 @@ std::vector<FrameDetections> DetectTargets(FrameSource& source, const ViewLayout
                                            const CalibrationProgress& progress = {});
 
 // Calibrates from detections. Throws InputError for unusable input (no board in a view, too
-// few frames, degenerate poses), naming the views and frames.
+// few frames, degenerate poses, known intrinsics of another image size, a view left with no
+// frame in the final adjustment), naming the views and frames.
 CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
                                const ViewLayout& layout, const CalibrationOptions& options,
                                const CalibrationProgress& progress = {});

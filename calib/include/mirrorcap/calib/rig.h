@@ -54,9 +54,28 @@ struct Rig {
   std::optional<Eigen::Vector2d> Project(int view, const Eigen::Vector3d& point_mm) const;
 };
 
+// Bounds RigFromJson enforces (docs/calibration.md), besides finite numbers: fx, fy > 0 and at
+// most kMaxFocalPerSide x the longer image side; cx within -W/2 .. 3W/2 and cy within
+// -H/2 .. 3H/2; |k1|, |k2|, |k3| <= kMaxRadialDistortion, |p1|, |p2| <=
+// kMaxTangentialDistortion; 0 < plane.d <= kMaxMirrorDistanceMm; view names as in layout.json
+// (IsSafeName); at most kMaxRigViews views.
+inline constexpr double kMaxFocalPerSide = 100.0;
+inline constexpr double kMaxRadialDistortion = 100.0;
+inline constexpr double kMaxTangentialDistortion = 1.0;
+inline constexpr double kMaxMirrorDistanceMm = 1e5;
+inline constexpr size_t kMaxRigViews = 16;
+
 // rig.json: reads the contract fields; throws InputError naming the file and field.
 Rig LoadRig(const std::filesystem::path& path);
 Rig RigFromJson(const nlohmann::json& json, const std::string& context);
+// A camera model to start calibration from: {"camera":{...}} with an optional "image_size"
+// (a rig.json works). Intrinsics are in pixels of that image size; CalibrateRig refuses them
+// for frames of another size. Throws InputError naming the file and field.
+struct IntrinsicsFile {
+  CameraIntrinsics camera;
+  std::optional<cv::Size> image_size;  // absent in a camera-only file without one
+};
+IntrinsicsFile LoadIntrinsicsFile(const std::filesystem::path& path);
 // The contract fields of `rig`; callers add rms_px, frames_used, stddev.
 nlohmann::json RigToJson(const Rig& rig);
 

@@ -30,9 +30,15 @@ struct ViewLayout {
   int ViewIndex(const std::string& name) const;  // -1 if absent
 };
 
-// Checks a layout: positive size, >= 1 view, unique names, polygons of >= 3 vertices inside
-// the image, simple (not self-intersecting) and not overlapping each other. Returns false and
-// sets *why to a one-line reason.
+// Bounds on a layout (docs/layout.md): views per layout and vertices per polygon.
+inline constexpr size_t kMaxLayoutViews = 16;
+inline constexpr size_t kMaxPolygonVertices = 4096;
+
+// Checks a layout: positive size within the image limits (common/input_limits.h), 1 to
+// kMaxLayoutViews views, unique safe names (IsSafeName: [A-Za-z0-9_.-], at most 64, no leading
+// '.'; output file names are made from them), polygons of 3 to kMaxPolygonVertices vertices
+// inside the image, simple (not self-intersecting) and not overlapping each other. Returns
+// false and sets *why to a one-line reason.
 bool ValidateLayout(const ViewLayout& layout, std::string* why);
 
 // Parses and validates; throws InputError naming `context` (usually the file) and the field.
