@@ -14,6 +14,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   xvfb xauth
   opencv-doc
+  clang libfuzzer-14-dev   # scripts/fuzz.sh (libFuzzer targets) and scripts/sanitize.sh
 )
 
 missing=()

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Builds the test suite with AddressSanitizer and UndefinedBehaviorSanitizer (GCC,
+# -fsanitize=address,undefined, UB aborts) in build-asan/ and runs ctest there.
+#
+#   scripts/sanitize.sh                 # every test program, the whole ctest
+#   TARGETS="common_test rig_test" scripts/sanitize.sh 'AtomicFile|RigJson'
+#                                       # only those programs, only tests matching the regex
+#
+# Environment: TARGETS (ninja targets to build; default all), JOBS (default 2), LOCK (a file
+# every build and the ctest run take with flock; default /tmp/mirrorcap-build.lock, LOCK= for
+# none). Exit status: ctest's.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+B=build-asan
+JOBS=${JOBS:-2}
+LOCK=${LOCK-/tmp/mirrorcap-build.lock}
+REGEX=${1:-}
+locked() { if [ -n "$LOCK" ]; then flock "$LOCK" "$@"; else "$@"; fi; }
+
+FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer"
+if [ ! -f "$B/build.ninja" ]; then
+  locked cmake -S . -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS="$FLAGS" -DCMAKE_C_FLAGS="$FLAGS" \
+    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+    -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" \
+    -DMIRRORCAP_BUILD_BENCH=OFF >/dev/null
+fi
+# shellcheck disable=SC2086
+locked cmake --build "$B" -j"$JOBS" ${TARGETS:+--target $TARGETS}
+# The CLI tests run build-asan/mirrorcap, so it is sanitized too. The live tests LD_PRELOAD
+# their fake camera library, which ASan would otherwise refuse to start behind.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:verify_asan_link_order=0:abort_on_error=0}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+locked ctest --test-dir "$B" --output-on-failure ${REGEX:+-R "$REGEX"}
