@@ -5,9 +5,11 @@
 #include <fstream>
 #include <set>
 #include <sstream>
+#include <string_view>
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 
@@ -25,12 +27,6 @@ constexpr StatusName kStatusNames[] = {
     {TrackStatus::kPartial, "partial"},
 };
 
-bool ValidName(const std::string& s) {
-  if (s.empty()) return false;
-  for (char c : s)
-    if (c == ',' || c == '"' || c == '\n' || c == '\r' || c == ' ' || c == '\t') return false;
-  return true;
-}
 }  // namespace
 
 const char* TrackStatusName(TrackStatus status) {
@@ -126,52 +122,110 @@ std::string Tracks2DToCsv(const Tracks2D& tracks) {
   return out;
 }
 
+namespace {
+
+// Length of the valid UTF-8 sequence starting at s[i], 0 if there is none.
+size_t Utf8Length(std::string_view s, size_t i) {
+  const unsigned char c = static_cast<unsigned char>(s[i]);
+  size_t n = c < 0x80 ? 1 : (c >> 5) == 0x6 ? 2 : (c >> 4) == 0xE ? 3 : (c >> 3) == 0x1E ? 4 : 0;
+  if (n == 0 || i + n > s.size()) return 0;
+  for (size_t k = 1; k < n; ++k)
+    if ((static_cast<unsigned char>(s[i + k]) & 0xC0) != 0x80) return 0;
+  if (n == 2 && c < 0xC2) return 0;  // overlong
+  return n;
+}
+
+}  // namespace
+
+bool IsValidTrackName(std::string_view name, std::string* why) {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (name.empty()) return fail("is empty");
+  if (name.size() > kMaxNameLength)
+    return fail("is " + std::to_string(name.size()) + " bytes long, more than " +
+                std::to_string(kMaxNameLength));
+  for (size_t i = 0; i < name.size();) {
+    const unsigned char c = static_cast<unsigned char>(name[i]);
+    if (c == ',' || c == '"' || c == ' ' || c < 0x20 || c == 0x7f)
+      return fail("holds a comma, quote, space or control character");
+    const size_t n = Utf8Length(name, i);
+    if (n == 0) return fail("is not valid UTF-8");
+    i += n;
+  }
+  return true;
+}
+
+void CheckTracksWithinFrames(const Tracks2D& tracks, int frame_count,
+                             const std::string& tracks_context, const std::string& source) {
+  if (tracks.empty() || tracks.FrameCount() <= frame_count) return;
+  Require(false, tracks_context,
+          "frame " + std::to_string(tracks.FrameCount() - 1) + " is past the last frame (" +
+              std::to_string(frame_count - 1) + ") of " + source);
+}
+
 Tracks2D Tracks2DFromCsv(const std::string& text, const std::string& ctx) {
-  std::istringstream in(text);
-  std::string line;
   int line_no = 0;
   Tracks2D tracks;
   auto fail = [&](const std::string& m) {
     throw InputError(ctx + ": line " + std::to_string(line_no) + ": " + m);
   };
+  // A number field as a short string (anything longer is not a number we wrote).
+  auto number = [&](std::string_view field, const char* name) {
+    if (field.size() > 64) fail(std::string("bad ") + name + " " + QuoteInput(field));
+    return std::string(field);
+  };
   bool header = false;
-  while (std::getline(in, line)) {
+  size_t pos = 0;
+  while (pos < text.size()) {
+    size_t end = text.find('\n', pos);
+    if (end == std::string::npos) end = text.size();
+    std::string_view line(text.data() + pos, end - pos);
+    pos = end + 1;
     ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     if (!header) {
       if (line != kHeader) fail("header must be '" + std::string(kHeader) + "'");
       header = true;
       continue;
     }
     if (line.empty()) continue;
-    std::vector<std::string> f;
-    std::string cell;
-    std::istringstream ls(line);
-    while (std::getline(ls, cell, ',')) f.push_back(cell);
-    if (!line.empty() && line.back() == ',') f.push_back("");
-    if (f.size() != 6) fail("expected 6 fields, got " + std::to_string(f.size()));
+    std::string_view f[6];
+    size_t fields = 0;
+    for (size_t start = 0;;) {
+      const size_t comma = line.find(',', start);
+      if (fields < 6) f[fields] = line.substr(start, comma == std::string_view::npos ? comma : comma - start);
+      ++fields;
+      if (comma == std::string_view::npos) break;
+      start = comma + 1;
+    }
+    if (fields != 6) fail("expected 6 fields, got " + std::to_string(fields));
     Observation o;
+    const std::string frame = number(f[0], "frame"), u = number(f[3], "u_px"),
+                      v = number(f[4], "v_px");
     try {
-      size_t pos = 0;
-      o.frame = std::stoi(f[0], &pos);
-      if (pos != f[0].size() || o.frame < 0) fail("bad frame '" + f[0] + "'");
-      o.u_px = std::stod(f[3], &pos);
-      if (pos != f[3].size()) fail("bad u_px '" + f[3] + "'");
-      o.v_px = std::stod(f[4], &pos);
-      if (pos != f[4].size()) fail("bad v_px '" + f[4] + "'");
+      size_t used = 0;
+      o.frame = std::stoi(frame, &used);
+      if (used != frame.size() || o.frame < 0) fail("bad frame " + QuoteInput(frame));
+      o.u_px = std::stod(u, &used);
+      if (used != u.size()) fail("bad u_px " + QuoteInput(u));
+      o.v_px = std::stod(v, &used);
+      if (used != v.size()) fail("bad v_px " + QuoteInput(v));
     } catch (const std::logic_error&) {
-      fail("bad number in '" + line + "'");
+      fail("bad number in " + QuoteInput(line, 96));
     }
     if (!std::isfinite(o.u_px) || !std::isfinite(o.v_px)) fail("non-finite position");
-    if (!ValidName(f[1])) fail("bad view name '" + f[1] + "'");
-    if (!ValidName(f[2])) fail("bad marker label '" + f[2] + "'");
-    o.view = f[1];
-    o.marker = f[2];
-    auto status = ParseTrackStatus(f[5]);
-    if (!status) fail("unknown status '" + f[5] + "'");
+    std::string why;
+    if (!IsValidTrackName(f[1], &why)) fail("view name " + QuoteInput(f[1]) + " " + why);
+    if (!IsValidTrackName(f[2], &why)) fail("marker label " + QuoteInput(f[2]) + " " + why);
+    o.view = std::string(f[1]);
+    o.marker = std::string(f[2]);
+    auto status = ParseTrackStatus(std::string(f[5].substr(0, 32)));
+    if (!status || f[5].size() > 32) fail("unknown status " + QuoteInput(f[5]));
     o.status = *status;
     if (tracks.Find(o.frame, o.view, o.marker))
-      fail("duplicate row for frame " + f[0] + ", view " + o.view + ", marker " + o.marker);
+      fail("duplicate row for frame " + frame + ", view " + o.view + ", marker " + o.marker);
     tracks.Set(o);
   }
   if (!header) throw InputError(ctx + ": empty file (no header)");
@@ -179,6 +233,11 @@ Tracks2D Tracks2DFromCsv(const std::string& text, const std::string& ctx) {
 }
 
 Tracks2D LoadTracks2D(const std::filesystem::path& path) {
+  std::error_code ec;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (!ec && size > kMaxCsvFileBytes)
+    throw InputError(path.string() + ": " + std::to_string(size) + " bytes, more than the limit of " +
+                     std::to_string(kMaxCsvFileBytes));
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path.string() + ": cannot open (missing or unreadable)");
   std::stringstream buffer;

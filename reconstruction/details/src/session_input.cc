@@ -46,6 +46,9 @@ DetailsSession LoadDetailsSession(const fs::path& dir, const fs::path& input, bo
     CheckLayoutMatchesFrame(s.layout, s.source->FrameSize(), (dir / "layout.json").string());
     s.neutral_frame = data.config.neutral_frame;
     s.from_session_json = true;
+    // Rows past the last frame are refused as `reconstruct` refuses them (one shared check).
+    CheckTracksWithinFrames(data.tracks, s.source->FrameCount(), (dir / "tracks2d.csv").string(),
+                            s.source->Describe());
     FinishInput(s, data.tracks, (dir / "layout.json").string(), use_interpolated);
     return s;
   }
@@ -65,7 +68,9 @@ DetailsSession LoadDetailsSession(const fs::path& dir, const fs::path& input, bo
   }
   const fs::path tracks_path = dir / "tracks2d.csv";
   Require(fs::exists(tracks_path), tracks_path.string(), "missing (track the take first)");
-  FinishInput(s, LoadTracks2D(tracks_path), (dir / "layout.json").string(), use_interpolated);
+  const Tracks2D tracks = LoadTracks2D(tracks_path);
+  CheckTracksWithinFrames(tracks, s.source->FrameCount(), tracks_path.string(), s.source->Describe());
+  FinishInput(s, tracks, (dir / "layout.json").string(), use_interpolated);
   return s;
 }
 

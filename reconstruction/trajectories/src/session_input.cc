@@ -24,10 +24,8 @@ ReconstructInput FromTrackingSession(const fs::path& dir, const fs::path& input)
   in.rate_hz = source->Fps();
   in.observations = session.tracks.All();
   in.markers = session.labels.empty() ? session.tracks.Markers() : session.labels;
-  for (const Observation& o : in.observations)
-    Require(o.frame < in.frame_count, (dir / "tracks2d.csv").string(),
-            "frame " + std::to_string(o.frame) + " is past the last frame of " +
-                source->Describe());
+  CheckTracksWithinFrames(session.tracks, in.frame_count, (dir / "tracks2d.csv").string(),
+                          source->Describe());
   return in;
 }
 
@@ -60,10 +58,7 @@ ReconstructInput LoadReconstructSession(const fs::path& dir, const fs::path& inp
   const Tracks2D tracks = LoadTracks2D(tracks_path);
   in.observations = tracks.All();
   in.markers = tracks.Markers();
-  for (const Observation& o : in.observations)
-    Require(o.frame < in.frame_count, tracks_path.string(),
-            "frame " + std::to_string(o.frame) + " is past the last frame of " +
-                source->Describe());
+  CheckTracksWithinFrames(tracks, in.frame_count, tracks_path.string(), source->Describe());
   return in;
 }
 

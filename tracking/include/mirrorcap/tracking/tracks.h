@@ -8,6 +8,7 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace mirrorcap {
@@ -68,6 +69,16 @@ class Tracks2D {
   };
   std::map<Key, Observation> rows_;
 };
+
+// A view name or marker label as tracks2d.csv holds it: 1 to kMaxNameLength (64) bytes of
+// valid UTF-8 without comma, quote, space or control characters. Sets *why ("is ...").
+bool IsValidTrackName(std::string_view name, std::string* why = nullptr);
+
+// The one check, shared by every job reading a session (reconstruct, ratio, transfer), that no
+// row lies past the last of the `frame_count` frames of `source` (a description for the
+// message); throws InputError("<tracks_context>: frame N is past the last frame ...").
+void CheckTracksWithinFrames(const Tracks2D& tracks, int frame_count,
+                             const std::string& tracks_context, const std::string& source);
 
 // tracks2d.csv; Load throws InputError naming the file and line.
 Tracks2D LoadTracks2D(const std::filesystem::path& path);
