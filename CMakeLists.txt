@@ -12,7 +12,18 @@ endif()
 option(MIRRORCAP_BUILD_TESTS "Build the unit and replay tests" ON)
 option(MIRRORCAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
 
+option(MIRRORCAP_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh)" OFF)
+
 add_compile_options(-Wall -Wextra)
+if(MIRRORCAP_BUILD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MIRRORCAP_BUILD_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  # Every library instrumented for the fuzzers, with AddressSanitizer and UBSan (UB aborts).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 # Qt and libcamera both use 'signals'/'slots'; keep them as plain identifiers everywhere.
 add_compile_definitions(QT_NO_KEYWORDS)
 
@@ -39,6 +50,9 @@ if(MIRRORCAP_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+if(MIRRORCAP_BUILD_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(MIRRORCAP_BUILD_BENCH)
   find_package(benchmark REQUIRED)
