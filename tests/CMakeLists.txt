@@ -16,6 +16,9 @@ endfunction()
 mirrorcap_add_test(common_test SOURCES common_test.cc LIBS mirrorcap_common)
 mirrorcap_add_test(rig_test SOURCES rig_test.cc LIBS mirrorcap_calib opencv_calib3d nlohmann_json::nlohmann_json)
 mirrorcap_add_test(capture_test SOURCES capture_test.cc layout_test.cc LIBS mirrorcap_capture opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(REPLAY_TEST_LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libavutil libswscale)
+mirrorcap_add_test(replay_test SOURCES replay_test.cc LIBS mirrorcap_capture opencv_core PkgConfig::REPLAY_TEST_LIBAV)
 
 # Each module's own tests (one file per area, owned by that module's work).
 foreach(area sim calib tracking trajectories details live)

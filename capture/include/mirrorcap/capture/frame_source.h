@@ -33,15 +33,30 @@ class FrameSource {
   virtual Frame Read(int index) = 0;
 };
 
+class FrameCache;  // frame_cache.h
+
+enum class VideoBackend {
+  kLibav,   // FFmpeg's libavformat/libavcodec directly: packet index at open, cache, prefetch
+  kOpenCv,  // cv::VideoCapture (decodes the whole file at open; no cache); for comparison
+};
+
 struct ReplayOptions {
   double sequence_fps = 30.0;  // frame rate assumed for image sequences, Hz
+  // Video files only. The frame cache decoded frames go to; null: FrameCache::Shared().
+  std::shared_ptr<FrameCache> cache = nullptr;
+  bool prefetch = true;  // decode ahead on a worker thread in the direction of reading
+  VideoBackend video_backend = VideoBackend::kLibav;
 };
 
 // Opens a folder of numbered images (frame_0000.png, img_000001.tif, ...: one prefix, one
 // extension, contiguous zero-padded numbers; PNG, JPEG, TIFF; 8 or 16 bit) or a video file
-// (anything OpenCV's FFmpeg backend decodes: FFV1/MKV, MJPEG, H.264, ...).
+// (anything Debian's FFmpeg decodes: FFV1/MKV, ffvhuff, MJPEG, H.264, H.265, VP9, MPEG-4, ...;
+// see docs/replay.md). Video frames are BGR CV_8UC3, or CV_16UC3 where the stream stores more
+// than 8 bits per sample.
 // Throws InputError for a missing path, an empty or mixed folder, a gap in the numbering, or a
-// video that cannot be opened or ends before its declared length.
+// video that cannot be opened, has no video stream, a codec FFmpeg cannot decode, or ends
+// before its declared length. Read() throws InputError naming the file and frame for a frame
+// that cannot be decoded (a damaged packet); the other frames still play.
 std::unique_ptr<FrameSource> OpenReplay(const std::filesystem::path& path,
                                         const ReplayOptions& options = {});
 
