@@ -11,6 +11,7 @@ endif()
 
 option(MIRRORCAP_BUILD_TESTS "Build the unit and replay tests" ON)
 option(MIRRORCAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(MIRRORCAP_BUILD_LIVE "Build live capture (V4L2, libcamera) and recording" ON)
 
 option(MIRRORCAP_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh)" OFF)
 
@@ -44,6 +45,7 @@ add_subdirectory(calib)
 add_subdirectory(tracking)
 add_subdirectory(reconstruction)
 add_subdirectory(fixtures)
+add_subdirectory(jobs)
 add_subdirectory(cli)
 
 if(MIRRORCAP_BUILD_TESTS)

@@ -51,7 +51,7 @@ void BM_MirrorCapTracker(benchmark::State& state) {
       f = 1;
       state.ResumeTiming();
     }
-    const FrameReport rep = tracker.Step(take.frames[f], f, &tracks);
+    const TrackFrameReport rep = tracker.Step(take.frames[f], f, &tracks);
     benchmark::DoNotOptimize(rep.tracks);
     ++f;
   }

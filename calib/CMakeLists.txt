@@ -1,5 +1,6 @@
 add_library(mirrorcap_calib
   src/rig.cc
+  src/rig_layout_check.cc
   src/aruco_dictionary.cc
   src/target.cc
   src/target_detection.cc

@@ -13,4 +13,6 @@ target_include_directories(mirrorcap_capture PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/
 target_link_libraries(mirrorcap_capture
   PUBLIC mirrorcap_common opencv_core Threads::Threads
   PRIVATE PkgConfig::CAPTURE_LIBAV opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json)
-add_subdirectory(live)
+if(MIRRORCAP_BUILD_LIVE)
+  add_subdirectory(live)
+endif()

@@ -4,11 +4,13 @@
 #include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <string>
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
 #include "commands.h"
+#include "progress.h"
 #include "mirrorcap/common/errors.h"
 
 namespace mirrorcap::cli {
@@ -17,6 +19,17 @@ std::vector<std::pair<int, AddCommandFn>>& CommandRegistry() {
   return registry;
 }
 }  // namespace mirrorcap::cli
+
+namespace {
+// One line, of a length a person reads: inputs quoted in messages may be long or hold newlines.
+std::string OneLine(std::string m) {
+  for (char& c : m)
+    if (c == '\n' || c == '\r') c = ' ';
+  constexpr size_t kMax = 1000;
+  if (m.size() > kMax) m = m.substr(0, kMax - 3) + "...";
+  return m;
+}
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"MirrorCap: facial performance capture with a mirror rig"};
@@ -43,10 +56,14 @@ int main(int argc, char** argv) {
     run();
     return 0;
   } catch (const mirrorcap::InputError& e) {
-    std::fprintf(stderr, "mirrorcap: error: %s\n", e.what());
+    std::fflush(stdout);
+    mirrorcap::cli::EndProgressLine();
+    std::fprintf(stderr, "mirrorcap: error: %s\n", OneLine(e.what()).c_str());
     return 2;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "mirrorcap: internal error: %s\n", e.what());
+    std::fflush(stdout);
+    mirrorcap::cli::EndProgressLine();
+    std::fprintf(stderr, "mirrorcap: internal error: %s\n", OneLine(e.what()).c_str());
     return 1;
   }
 }

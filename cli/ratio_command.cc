@@ -1,36 +1,20 @@
 // `mirrorcap ratio`: expression ratio images (and normal maps) of a tracked session
-// (docs/details.md).
+// (docs/details.md). Flag binding and printing over RunRatioSessionJob.
 
 #include <cstdio>
 #include <memory>
 #include <string>
 
 #include "commands.h"
-#include "mirrorcap/common/errors.h"
-#include "mirrorcap/details/details_job.h"
-#include "mirrorcap/details/session_input.h"
+#include "mirrorcap/jobs/details_jobs.h"
+#include "progress.h"
 
 namespace mirrorcap::cli {
 
 namespace {
 
-// A one-line progress bar on stderr.
-bool PrintProgress(const char* what, int done, int total) {
-  const int width = 30, filled = total > 0 ? done * width / total : width;
-  std::fprintf(stderr, "\r%s [%s%s] %d/%d", what, std::string(filled, '#').c_str(),
-               std::string(width - filled, '.').c_str(), done, total);
-  if (done >= total) std::fprintf(stderr, "\n");
-  std::fflush(stderr);
-  return true;
-}
-
 void AddRatioCommand(CLI::App& app, Runner& run) {
-  struct Options {
-    std::string session, out, input;
-    RatioJobOptions job;
-    bool plain = false, use_interpolated = false;
-  };
-  auto o = std::make_shared<Options>();
+  auto o = std::make_shared<RatioSessionJobOptions>();
   CLI::App* cmd = app.add_subcommand("ratio", "Ratio images (and normal maps) of a tracked session");
   cmd->add_option("--session", o->session, "Session folder (session.json from mirrorcap track, or tracks2d.csv + frames/)")->required();
   cmd->add_option("--out", o->out, "Output folder (ratio/, normal/ are created)")->required();
@@ -40,35 +24,26 @@ void AddRatioCommand(CLI::App& app, Runner& run) {
   cmd->add_flag("--normals", o->job.normals, "Also write normal maps");
   cmd->add_option("--strength", o->job.normal.strength, "Normal-map relief per unit ln(ratio), px")->default_val(8.0);
   cmd->add_flag("--directx", o->job.normal.directx, "DirectX normal maps (+y down)");
-  CLI::Option* neutral = cmd->add_option("--neutral", o->job.neutral_frame, "Neutral frame index (default: the session's)");
+  cmd->add_option("--neutral", o->neutral_frame, "Neutral frame index (default: the session's)");
   cmd->add_flag("--plain", o->plain, "The paper's plain RBF warp: no dense refinement, no confidence");
   cmd->add_option("--smooth", o->job.details.ratio.smooth_sigma_px, "Ratio smoothing sigma, px (0 = off)")->capture_default_str();
   cmd->add_option("--marker-radius", o->job.details.ratio.marker_radius_px, "Masked disc per marker, px (0 = estimate)")->default_val(0.0);
   cmd->add_flag("--previews", o->job.previews, "Write 16-bit PNG previews");
   cmd->add_flag("--confidence", o->job.confidence_maps, "Write per-frame confidence PNGs");
   cmd->add_flag("--use-interpolated", o->use_interpolated, "Also use interpolated marker positions");
-  cmd->callback([o, neutral, &run] {
-    const bool neutral_given = neutral->count() > 0;
-    run = [o, neutral_given] {
-      if (o->plain) {
-        o->job.details.refine.mode = RefineMode::kNone;
-        o->job.details.refine.confidence = false;
-      }
-      std::string why;
-      Require(o->job.Check(&why), "ratio", why);
-      DetailsSession s = LoadDetailsSession(o->session, o->input, o->use_interpolated);
-      if (!neutral_given) o->job.neutral_frame = s.neutral_frame;
-      const RatioJobSummary sum = RunRatioJob(s.input, o->job, o->out, [](int d, int t) {
-        return PrintProgress("ratio", d, t);
-      });
+  cmd->callback([o, &run] {
+    run = [o] {
+      JobContext ctx;
+      AttachProgress(ctx);
+      const RatioSessionJobSummary sum = RunRatioSessionJob(*o, ctx);
+      const RatioJobSummary& r = sum.ratio;
       std::printf("ratio: %s, %d frames (%d keyframes), marker radius %.1f px, mask %.1f %% of the image, "
                   "dropped %.1f %%, refine rms %.2f px\n",
-                  sum.termination.c_str(), sum.frames_written, sum.keyframes, sum.marker_radius_px,
-                  100 * sum.mask_fraction, 100 * sum.mean_dropped_fraction, sum.mean_refine_rms_px);
-      if (!sum.failed_keyframes.empty()) {
+                  r.termination.c_str(), r.frames_written, r.keyframes, r.marker_radius_px,
+                  100 * r.mask_fraction, 100 * r.mean_dropped_fraction, r.mean_refine_rms_px);
+      if (!r.failed_keyframes.empty())
         std::printf("warning: %zu keyframes could not be warped (bridged by the last good one)\n",
-                    sum.failed_keyframes.size());
-      }
+                    r.failed_keyframes.size());
     };
   });
 }

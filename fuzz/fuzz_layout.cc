@@ -1,4 +1,6 @@
 // layout.json through LoadLayout (ReadJsonFile's bounds, then field and polygon checks).
+#include <nlohmann/json.hpp>
+
 #include "fuzz_util.h"
 #include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/common/errors.h"

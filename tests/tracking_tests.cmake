@@ -20,3 +20,16 @@ if(TARGET mirrorcap_sim)
     SOURCES ${CMAKE_CURRENT_LIST_DIR}/tracking_fixture_test.cc
     LIBS mirrorcap_tracking mirrorcap_sim)
 endif()
+
+# The job layer (jobs/) through its API, and `mirrorcap correct` / `review` end to end.
+if(TARGET mirrorcap_jobs)
+  mirrorcap_add_test(jobs_test
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/jobs_test.cc
+    LIBS mirrorcap_jobs nlohmann_json::nlohmann_json)
+endif()
+if(TARGET mirrorcap)
+  mirrorcap_add_test(correct_cli_test
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/correct_cli_test.cc
+    LIBS mirrorcap_tracking opencv_core nlohmann_json::nlohmann_json)
+  add_dependencies(correct_cli_test mirrorcap)
+endif()

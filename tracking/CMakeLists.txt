@@ -2,6 +2,7 @@
 # model (edits with undo/redo) and the session folder (docs/tracking.md).
 add_library(mirrorcap_tracking
   src/tracks.cc
+  src/tracks2d.cc
   src/marker_color.cc
   src/detector.cc
   src/assignment.cc
@@ -14,4 +15,4 @@ add_library(mirrorcap_tracking
 target_include_directories(mirrorcap_tracking PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mirrorcap_tracking
   PUBLIC mirrorcap_capture mirrorcap_calib opencv_core
-  PRIVATE opencv_imgproc opencv_video opencv_calib3d nlohmann_json::nlohmann_json)
+  PRIVATE Threads::Threads opencv_imgproc opencv_video opencv_calib3d nlohmann_json::nlohmann_json)

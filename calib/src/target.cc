@@ -3,6 +3,7 @@
 #include <regex>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 
@@ -52,7 +53,7 @@ TargetSpec ParseTargetSpec(const std::string& text) {
   static const std::regex kChess(R"(^chessboard:(\d+)x(\d+):([0-9]*\.?[0-9]+)$)");
   static const std::regex kCharuco(
       R"(^charuco:(\d+)x(\d+):([0-9]*\.?[0-9]+):([0-9]*\.?[0-9]+):([A-Za-z0-9_]+)$)");
-  const std::string ctx = "--target '" + text + "'";
+  const std::string ctx = "--target " + QuoteInput(text);
   std::smatch m;
   TargetSpec spec;
   if (std::regex_match(text, m, kChess)) {

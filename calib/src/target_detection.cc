@@ -10,6 +10,7 @@
 #include "mirrorcap/calib/aruco_dictionary.h"
 #include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 namespace {
@@ -74,7 +75,7 @@ std::optional<TargetDetection> DetectChessboard(const ViewCrop& crop, const cv::
 
 cv::Ptr<cv::aruco::Dictionary> DictionaryByName(const std::string& name) {
   const int id = ArucoDictionaryId(name);
-  if (id < 0) throw InputError("--target: unknown ArUco dictionary '" + name + "' (e.g. DICT_5X5_100)");
+  if (id < 0) throw InputError("--target: unknown ArUco dictionary " + QuoteInput(name) + " (e.g. DICT_5X5_100)");
   return cv::aruco::getPredefinedDictionary(static_cast<cv::aruco::PREDEFINED_DICTIONARY_NAME>(id));
 }
 

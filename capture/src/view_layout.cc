@@ -138,7 +138,7 @@ ViewLayout LayoutFromJson(const json& j, const std::string& ctx) {
   Require(j.is_object(), ctx, "top level must be an object");
   for (auto it = j.begin(); it != j.end(); ++it)
     Require(it.key() == "image_size" || it.key() == "views", ctx,
-            "unknown field '" + it.key() + "'");
+            "unknown field " + QuoteInput(it.key()));
   ViewLayout layout;
   Require(j.contains("image_size") && j["image_size"].is_array() && j["image_size"].size() == 2 &&
               j["image_size"][0].is_number_integer() && j["image_size"][1].is_number_integer(),
@@ -154,7 +154,7 @@ ViewLayout LayoutFromJson(const json& j, const std::string& ctx) {
     Require(v.is_object(), vctx, "must be an object");
     for (auto it = v.begin(); it != v.end(); ++it)
       Require(it.key() == "name" || it.key() == "mirror" || it.key() == "polygon", vctx,
-              "unknown field '" + it.key() + "'");
+              "unknown field " + QuoteInput(it.key()));
     Require(v.contains("name") && v["name"].is_string(), vctx, "field 'name' must be a string");
     Require(v.contains("mirror") && v["mirror"].is_boolean(), vctx,
             "field 'mirror' must be true or false");

@@ -155,8 +155,7 @@ bool IsSafeName(std::string_view name, std::string* why) {
   };
   if (name.empty()) return fail("is empty");
   if (name.size() > kMaxNameLength)
-    return fail("is " + std::to_string(name.size()) + " characters long, more than " +
-                std::to_string(kMaxNameLength));
+    return fail("is longer than " + std::to_string(kMaxNameLength) + " characters");
   for (char c : name) {
     const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') ||
                     c == '_' || c == '-' || c == '.';

@@ -23,7 +23,7 @@ constexpr KindName kKindNames[] = {
     {EditKind::kDelete, "delete"},   {EditKind::kRelabel, "relabel"},
     {EditKind::kMerge, "merge"},     {EditKind::kSwap, "swap"},
     {EditKind::kMarkOccluded, "occlude"}, {EditKind::kRetrack, "retrack"},
-    {EditKind::kFillGaps, "fill"},
+    {EditKind::kFillGaps, "fill"},   {EditKind::kAccept, "accept"},
 };
 
 // Positions are kept at the resolution of tracks2d.csv (1e-4 px), so that a session reopened
@@ -40,6 +40,15 @@ Tracks2D QuantizeAll(const Tracks2D& t) {
   Tracks2D out;
   for (const Observation& o : t.All()) out.Set(Quantize(o));
   return out;
+}
+
+// Quantizes the frames of `t` that it no longer shares with `base` (the ones a re-track
+// rewrote), leaving the shared ones shared.
+void QuantizeUnshared(const Tracks2D& base, Tracks2D* t) {
+  for (int frame : t->Frames()) {
+    if (t->SharesFrame(base, frame)) continue;
+    for (const Observation& o : t->AtFrame(frame)) t->Set(Quantize(o));
+  }
 }
 
 bool SameRow(const Observation& a, const Observation& b) {
@@ -69,23 +78,32 @@ int Rank(TrackStatus s) {
   return 9;
 }
 
-// The changes that turn `from` into `to` (both sorted by key).
+// The changes that turn `from` into `to`. Frames the two share unchanged (copy-on-write,
+// tracks.h) are skipped, so a re-track over a few frames of a long take diffs those only.
 std::vector<ObservationChange> Diff(const Tracks2D& from, const Tracks2D& to) {
-  const auto a = from.All(), b = to.All();
+  std::vector<int> frames;
+  {
+    const std::vector<int> fa = from.Frames(), fb = to.Frames();
+    std::set_union(fa.begin(), fa.end(), fb.begin(), fb.end(), std::back_inserter(frames));
+  }
   std::vector<ObservationChange> out;
-  auto key = [](const Observation& o) { return std::tie(o.frame, o.view, o.marker); };
-  size_t i = 0, j = 0;
-  while (i < a.size() || j < b.size()) {
-    if (j == b.size() || (i < a.size() && key(a[i]) < key(b[j]))) {
-      out.push_back({a[i].frame, a[i].view, a[i].marker, a[i], std::nullopt});
-      ++i;
-    } else if (i == a.size() || key(b[j]) < key(a[i])) {
-      out.push_back({b[j].frame, b[j].view, b[j].marker, std::nullopt, b[j]});
-      ++j;
-    } else {
-      if (!SameRow(a[i], b[j])) out.push_back({a[i].frame, a[i].view, a[i].marker, a[i], b[j]});
-      ++i;
-      ++j;
+  auto key = [](const Observation& o) { return std::tie(o.view, o.marker); };
+  for (int frame : frames) {
+    if (from.SharesFrame(to, frame)) continue;
+    const auto a = from.AtFrame(frame), b = to.AtFrame(frame);
+    size_t i = 0, j = 0;
+    while (i < a.size() || j < b.size()) {
+      if (j == b.size() || (i < a.size() && key(a[i]) < key(b[j]))) {
+        out.push_back({a[i].frame, a[i].view, a[i].marker, a[i], std::nullopt});
+        ++i;
+      } else if (i == a.size() || key(b[j]) < key(a[i])) {
+        out.push_back({b[j].frame, b[j].view, b[j].marker, std::nullopt, b[j]});
+        ++j;
+      } else {
+        if (!SameRow(a[i], b[j])) out.push_back({a[i].frame, a[i].view, a[i].marker, a[i], b[j]});
+        ++i;
+        ++j;
+      }
     }
   }
   return out;
@@ -199,6 +217,21 @@ Edit EditFromJson(const json& j, const std::string& ctx) {
   return e;
 }
 
+bool EditMatches(const Edit& edit, bool forward, const Tracks2D& tracks, std::string* why) {
+  for (const ObservationChange& c : edit.changes) {
+    const std::optional<Observation>& expect = forward ? c.before : c.after;
+    const Observation* now = tracks.Find(c.frame, c.view, c.marker);
+    const bool ok = expect ? (now && SameRow(*now, Quantize(*expect))) : now == nullptr;
+    if (!ok) {
+      if (why)
+        *why = "frame " + std::to_string(c.frame) + ", view " + c.view + ", marker " + c.marker +
+               ": does not match the tracks it was made on";
+      return false;
+    }
+  }
+  return true;
+}
+
 void ApplyEditRows(const Edit& edit, bool forward, Tracks2D* tracks,
                    std::vector<std::string>* labels) {
   for (const ObservationChange& c : edit.changes) {
@@ -250,13 +283,8 @@ Edit CorrectionModel::Commit(Edit edit) {
 }
 
 void CorrectionModel::Apply(const Edit& edit) {
-  for (const ObservationChange& c : edit.changes) {
-    const Observation* now = tracks_.Find(c.frame, c.view, c.marker);
-    const bool ok = c.before ? (now && SameRow(*now, Quantize(*c.before))) : now == nullptr;
-    Require(ok, "edit '" + edit.description + "'",
-            "frame " + std::to_string(c.frame) + ", view " + c.view + ", marker " + c.marker +
-                ": does not match the current tracks");
-  }
+  std::string why;
+  Require(EditMatches(edit, true, tracks_, &why), "edit '" + edit.description + "'", why);
   Edit e = edit;
   for (auto& c : e.changes) {
     if (c.before) c.before = Quantize(*c.before);
@@ -497,20 +525,51 @@ Edit CorrectionModel::FillGaps(GapFill method, int max_gap, const std::string& v
   return Commit(std::move(e));
 }
 
+Edit PrepareRetrackEdit(const Tracks2D& snapshot, FrameSource& source, const ViewLayout& layout,
+                       const Rig* rig, const TrackerOptions& options, int frame, int direction,
+                       int limit_frame,
+                       const std::set<std::pair<std::string, std::string>>& which,
+                       TrackRunSummary* summary, const TrackProgressFn& progress) {
+  Tracks2D work = snapshot;  // shares every frame until the tracker writes it
+  TrackRunSummary sum = mirrorcap::Retrack(source, layout, rig, options, frame, direction,
+                                           limit_frame, which, &work, progress);
+  if (summary) *summary = sum;
+  QuantizeUnshared(snapshot, &work);
+  Edit e;
+  e.kind = EditKind::kRetrack;
+  e.description = std::string("re-track ") + (direction > 0 ? "forward" : "backward") +
+                  " from frame " + std::to_string(frame) + " (" + sum.message + ")";
+  // A cancelled run keeps what it tracked so far (the frames it finished).
+  e.changes = Diff(snapshot, work);
+  return e;
+}
+
 Edit CorrectionModel::Retrack(FrameSource& source, const ViewLayout& layout, const Rig* rig,
                               const TrackerOptions& options, int frame, int direction,
                               int limit_frame,
                               const std::set<std::pair<std::string, std::string>>& which,
                               TrackRunSummary* summary) {
-  Tracks2D work = tracks_;
-  TrackRunSummary sum = mirrorcap::Retrack(source, layout, rig, options, frame, direction,
-                                           limit_frame, which, &work);
-  if (summary) *summary = sum;
+  return Commit(PrepareRetrackEdit(tracks_, source, layout, rig, options, frame, direction,
+                                   limit_frame, which, summary));
+}
+
+Edit CorrectionModel::Accept(int frame, const std::string& view, const std::string& marker) {
+  RequireMarker(marker);
+  const Observation* now = tracks_.Find(frame, view, marker);
+  const std::string where =
+      "frame " + std::to_string(frame) + ", view " + view + ", marker " + marker;
+  Require(now != nullptr, where, "no observation to accept (use add)");
+  Require(HasPosition(now->status), where,
+          std::string("a ") + TrackStatusName(now->status) +
+              " observation has no position to accept (use move or add)");
+  if (now->status == TrackStatus::kManual) return {};
   Edit e;
-  e.kind = EditKind::kRetrack;
-  e.description = std::string("re-track ") + (direction > 0 ? "forward" : "backward") +
-                  " from frame " + std::to_string(frame) + " (" + sum.message + ")";
-  e.changes = Diff(tracks_, QuantizeAll(work));
+  e.kind = EditKind::kAccept;
+  e.description = "accept " + marker + " in " + view + " at frame " + std::to_string(frame) +
+                  " (was " + TrackStatusName(now->status) + ")";
+  Observation after = *now;
+  after.status = TrackStatus::kManual;
+  e.changes.push_back({frame, view, marker, *now, after});
   return Commit(std::move(e));
 }
 

@@ -7,6 +7,7 @@
 #include <queue>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 
@@ -141,14 +142,14 @@ HsvRange ParseMarkerColor(const std::string& text, const std::string& ctx) {
     }
     parts.push_back(cur);
     const std::string form = "expected hsv:H1-H2,S1-S2,V1-V2 (hue deg, S and V percent)";
-    Require(parts.size() == 3, ctx, "marker colour '" + text + "': " + form);
+    Require(parts.size() == 3, ctx, "marker colour " + QuoteInput(text) + ": " + form);
     HsvRange r;
     const bool ok = ParsePair(parts[0], &r.h_lo_deg, &r.h_hi_deg) &&
                     ParsePair(parts[1], &r.s_lo_pct, &r.s_hi_pct) &&
                     ParsePair(parts[2], &r.v_lo_pct, &r.v_hi_pct);
-    Require(ok, ctx, "marker colour '" + text + "': " + form);
+    Require(ok, ctx, "marker colour " + QuoteInput(text) + ": " + form);
     std::string why;
-    Require(r.Check(&why), ctx, "marker colour '" + text + "': " + why);
+    Require(r.Check(&why), ctx, "marker colour " + QuoteInput(text) + ": " + why);
     return r;
   }
   std::string names;

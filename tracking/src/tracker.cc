@@ -188,7 +188,7 @@ struct Tracker::Impl {
     }
   }
 
-  void Write(Tracks2D* tracks, int frame, int v, int m, FrameReport* rep) {
+  void Write(Tracks2D* tracks, int frame, int v, int m, TrackFrameReport* rep) {
     const TrackState& s = st[v][m];
     Observation o;
     o.frame = frame;
@@ -444,7 +444,7 @@ struct Tracker::Impl {
     }
   }
 
-  FrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
+  TrackFrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
                        Tracks2D* tracks);
   // Clears the doubt of mirror pairings whose epipolar curve holds no rival this frame (every
   // other dot near it belongs to a settled pair of another marker).
@@ -543,7 +543,7 @@ InitReport Tracker::Initialize(const cv::Mat& frame, int frame_index, Tracks2D* 
   for (int v = 0; v < I.NumViews(); ++v)
     for (int m = 0; m < I.NumMarkers(); ++m)
       if (v != I.front && I.st[v][m].doubt && I.st[v][m].active) ++rep.ambiguous_pairs;
-  FrameReport fr;
+  TrackFrameReport fr;
   for (int v = 0; v < I.NumViews(); ++v)
     for (int m = 0; m < I.NumMarkers(); ++m)
       if (I.st[v][m].exists) I.Write(tracks, frame_index, v, m, &fr);
@@ -618,18 +618,18 @@ void Tracker::Seed(const cv::Mat& frame, const Tracks2D& tracks, int frame_index
   I.last_frame = frame_index;
 }
 
-FrameReport Tracker::Step(const cv::Mat& frame, int frame_index, Tracks2D* tracks) {
+TrackFrameReport Tracker::Step(const cv::Mat& frame, int frame_index, Tracks2D* tracks) {
   Impl& I = *impl_;
   I.UpdateGray(frame);
   const auto dets = I.detector.Detect(frame);
-  FrameReport rep = I.StepView(dets, frame_index, tracks);
+  TrackFrameReport rep = I.StepView(dets, frame_index, tracks);
   I.last_frame = frame_index;
   return rep;
 }
 
-FrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& dets, int frame,
+TrackFrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection>>& dets, int frame,
                                     Tracks2D* tracks) {
-  FrameReport rep;
+  TrackFrameReport rep;
   rep.frame = frame;
   std::vector<std::vector<bool>> taken(NumViews());
   std::vector<std::vector<char>> wrote(NumViews(), std::vector<char>(NumMarkers(), 0));
@@ -1035,7 +1035,7 @@ void Tracker::Impl::ReviewDoubts(const std::vector<std::vector<Detection>>& dets
 
 namespace {
 
-void Accumulate(const FrameReport& fr, const Tracks2D& tracks, TrackRunSummary* sum) {
+void Accumulate(const TrackFrameReport& fr, const Tracks2D& tracks, TrackRunSummary* sum) {
   for (const auto& [status, n] : fr.counts) sum->counts[status] += n;
   sum->unassigned_detections += fr.unassigned_detections;
   if (fr.flagged > 0)
@@ -1046,7 +1046,7 @@ void Accumulate(const FrameReport& fr, const Tracks2D& tracks, TrackRunSummary* 
   sum->last_frame = std::max(sum->last_frame, fr.frame);
 }
 
-bool TooManyLost(const FrameReport& fr, double max_fraction) {
+bool TooManyLost(const TrackFrameReport& fr, double max_fraction) {
   if (fr.tracks == 0) return false;
   const int lost = (fr.counts.count(TrackStatus::kLost) ? fr.counts.at(TrackStatus::kLost) : 0) +
                    (fr.counts.count(TrackStatus::kAmbiguous) ? fr.counts.at(TrackStatus::kAmbiguous) : 0);
@@ -1086,7 +1086,7 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
   Frame f0 = source.Read(neutral);
   sum.init = tracker.Initialize(f0.image, neutral, tracks);
   sum.markers = static_cast<int>(tracker.labels().size());
-  FrameReport fr0;
+  TrackFrameReport fr0;
   fr0.frame = neutral;
   for (const Observation& o : tracks->AtFrame(neutral)) {
     fr0.counts[o.status]++;
@@ -1112,7 +1112,7 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
     }
     for (int f = neutral + dir; dir > 0 ? f <= to : f >= from; f += dir) {
       Frame fr = source.Read(f);
-      const FrameReport rep = tracker.Step(fr.image, f, tracks);
+      const TrackFrameReport rep = tracker.Step(fr.image, f, tracks);
       Accumulate(rep, *tracks, &sum);
       ++done;
       if (progress && !progress(done, total)) {
@@ -1162,7 +1162,7 @@ TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig
   int agree = 0, done = 0;
   for (int f = frame + direction; direction > 0 ? f <= limit : f >= limit; f += direction) {
     Frame fr = source.Read(f);
-    const FrameReport rep = tracker.Step(fr.image, f, tracks);
+    const TrackFrameReport rep = tracker.Step(fr.image, f, tracks);
     Accumulate(rep, *tracks, &sum);
     ++done;
     // Agreement with the previous result on the re-tracked tracks.

@@ -50,59 +50,6 @@ bool NeedsReview(TrackStatus s) {
 
 bool HasPosition(TrackStatus s) { return s != TrackStatus::kOccluded && s != TrackStatus::kLost; }
 
-void Tracks2D::Set(const Observation& obs) { rows_[Key{obs.frame, obs.view, obs.marker}] = obs; }
-
-void Tracks2D::Erase(int frame, const std::string& view, const std::string& marker) {
-  rows_.erase(Key{frame, view, marker});
-}
-
-const Observation* Tracks2D::Find(int frame, const std::string& view,
-                                  const std::string& marker) const {
-  auto it = rows_.find(Key{frame, view, marker});
-  return it == rows_.end() ? nullptr : &it->second;
-}
-
-std::vector<Observation> Tracks2D::All() const {
-  std::vector<Observation> out;
-  out.reserve(rows_.size());
-  for (const auto& [k, o] : rows_) out.push_back(o);
-  return out;
-}
-
-std::vector<Observation> Tracks2D::AtFrame(int frame) const {
-  std::vector<Observation> out;
-  for (auto it = rows_.lower_bound(Key{frame, "", ""}); it != rows_.end() && it->first.frame == frame;
-       ++it)
-    out.push_back(it->second);
-  return out;
-}
-
-std::vector<std::string> Tracks2D::Markers() const {
-  std::set<std::string> s;
-  for (const auto& [k, o] : rows_) s.insert(k.marker);
-  return {s.begin(), s.end()};
-}
-
-std::vector<std::string> Tracks2D::Views() const {
-  std::set<std::string> s;
-  for (const auto& [k, o] : rows_) s.insert(k.view);
-  return {s.begin(), s.end()};
-}
-
-int Tracks2D::FrameCount() const { return rows_.empty() ? 0 : rows_.rbegin()->first.frame + 1; }
-
-bool Tracks2D::operator==(const Tracks2D& other) const {
-  if (rows_.size() != other.rows_.size()) return false;
-  auto a = rows_.begin();
-  auto b = other.rows_.begin();
-  for (; a != rows_.end(); ++a, ++b) {
-    if (!(a->first == b->first) || a->second.status != b->second.status ||
-        a->second.u_px != b->second.u_px || a->second.v_px != b->second.v_px)
-      return false;
-  }
-  return true;
-}
-
 std::string Tracks2DToCsv(const Tracks2D& tracks) {
   std::string out = std::string(kHeader) + "\n";
   char buf[64];
@@ -144,8 +91,7 @@ bool IsValidTrackName(std::string_view name, std::string* why) {
   };
   if (name.empty()) return fail("is empty");
   if (name.size() > kMaxNameLength)
-    return fail("is " + std::to_string(name.size()) + " bytes long, more than " +
-                std::to_string(kMaxNameLength));
+    return fail("is longer than " + std::to_string(kMaxNameLength) + " bytes");
   for (size_t i = 0; i < name.size();) {
     const unsigned char c = static_cast<unsigned char>(name[i]);
     if (c == ',' || c == '"' || c == ' ' || c < 0x20 || c == 0x7f)

@@ -45,6 +45,8 @@ DetailsSession LoadDetailsSession(const fs::path& dir, const fs::path& input, bo
     s.layout = data.layout;
     CheckLayoutMatchesFrame(s.layout, s.source->FrameSize(), (dir / "layout.json").string());
     s.neutral_frame = data.config.neutral_frame;
+    s.from_frame = data.config.from_frame;
+    s.to_frame = data.config.to_frame;
     s.from_session_json = true;
     // Rows past the last frame are refused as `reconstruct` refuses them (one shared check).
     CheckTracksWithinFrames(data.tracks, s.source->FrameCount(), (dir / "tracks2d.csv").string(),

@@ -122,9 +122,16 @@ std::string DescribeReconstruction(const ReconstructResult& r) {
   });
   for (size_t i = 0; i < worst.size() && i < 5; ++i) {
     if (worst[i]->share_measured >= 0.999) break;
-    std::snprintf(buf, sizeof(buf), "marker %s: %.1f%% of frames measured, median RMS %.3f px\n",
-                  worst[i]->marker.c_str(), 100.0 * worst[i]->share_measured,
-                  worst[i]->median_rms_px);
+    if (worst[i]->frames_measured == 0 || !std::isfinite(worst[i]->median_rms_px)) {
+      // Never measured: there is no RMS to give (seen in fewer than two views throughout).
+      std::snprintf(buf, sizeof(buf), "marker %s: never measured (seen in fewer than two views)\n",
+                    worst[i]->marker.c_str());
+    } else {
+      std::snprintf(buf, sizeof(buf),
+                    "marker %s: %.1f%% of frames measured, median RMS %.3f px\n",
+                    worst[i]->marker.c_str(), 100.0 * worst[i]->share_measured,
+                    worst[i]->median_rms_px);
+    }
     out += buf;
   }
   return out;

@@ -29,10 +29,10 @@
 namespace mirrorcap {
 
 enum class EditKind {
-  kMove, kAdd, kDelete, kRelabel, kMerge, kSwap, kMarkOccluded, kRetrack, kFillGaps
+  kMove, kAdd, kDelete, kRelabel, kMerge, kSwap, kMarkOccluded, kRetrack, kFillGaps, kAccept
 };
 // Stable names stored in the edit history: move, add, delete, relabel, merge, swap, occlude,
-// retrack, fill.
+// retrack, fill, accept.
 const char* EditKindName(EditKind kind);
 std::optional<EditKind> ParseEditKind(const std::string& name);
 
@@ -123,8 +123,11 @@ class CorrectionModel {
                const TrackerOptions& options, int frame, int direction, int limit_frame,
                const std::set<std::pair<std::string, std::string>>& which = {},
                TrackRunSummary* summary = nullptr);
+  // Accepts a flagged observation as it is: status manual, position kept (a keyframe).
+  // InputError if there is no row or it has no position (occluded, lost).
+  Edit Accept(int frame, const std::string& view, const std::string& marker);
   // Applies a prepared edit (one whose `before` rows match the current state; InputError if
-  // not), as one undo step.
+  // not), as one undo step. With PrepareRetrackEdit: compute on a worker, apply here.
   void Apply(const Edit& edit);
 
   bool CanUndo() const { return !undo_.empty(); }
@@ -152,8 +155,23 @@ class CorrectionModel {
   int next_listener_ = 1;
 };
 
+// A re-track computed without a model: from `snapshot` (a copy of the model's tracks(), cheap
+// and safe to read on another thread, tracks.h), returns the edit for CorrectionModel::Apply
+// on the owner thread. Reentrant. `progress` returning false cancels: the edit then holds the
+// frames finished so far.
+Edit PrepareRetrackEdit(const Tracks2D& snapshot, FrameSource& source, const ViewLayout& layout,
+                        const Rig* rig, const TrackerOptions& options, int frame, int direction,
+                        int limit_frame,
+                        const std::set<std::pair<std::string, std::string>>& which,
+                        TrackRunSummary* summary = nullptr,
+                        const TrackProgressFn& progress = {});
+
+// True when `tracks` holds the rows `edit` starts from (its `before` rows going forward, its
+// `after` rows going backward); `why` names the first row that differs.
+bool EditMatches(const Edit& edit, bool forward, const Tracks2D& tracks, std::string* why);
+
 // Applies `edit` forward (after rows) or backward (before rows) onto bare tracks and labels,
-// without checks: the replay used when a session is reopened.
+// without checks (use EditMatches first): the replay used when a session is reopened.
 void ApplyEditRows(const Edit& edit, bool forward, Tracks2D* tracks,
                    std::vector<std::string>* labels);
 

@@ -9,12 +9,17 @@
 //   tracks2d.base.csv   the tracks as the last automatic pass left them
 //   history.json        the edit history: undo and redo stacks (corrections.h) on top of
 //                       the base, with a digest of the base they belong to
+//   journal.jsonl       edits made since history.json was last written, one JSON line each,
+//                       fsynced before the edit is acknowledged (SessionSaveMode::kJournal)
+//   previous/           the session this folder held before the last automatic pass replaced
+//                       it (its files, so its history stays recoverable)
 //
-// Every file is written atomically (common/atomic_file.h). A Session autosaves after every
-// edit, undo and redo: history.json first, then tracks2d.csv and session.json. The history is
-// the authority: reopening replays its undo stack onto the base, so a process killed between
-// two writes loses at most the edit being saved, and a stale tracks2d.csv is rewritten.
-// Thread-safety: LoadSession is reentrant; a Session is thread-bound (its model's owner).
+// Every file is written atomically (common/atomic_file.h). The base plus history.json plus
+// the journal are the authority: reopening replays them (checking every edit's `before` rows
+// against the tracks it applies to), so a process killed at any point loses at most the edit
+// being saved, and a stale tracks2d.csv is rewritten.
+// Thread-safety: LoadSession and WriteNewSession are reentrant; a Session is thread-bound (its
+// model's owner); in kJournal mode it runs one background writer thread of its own.
 
 #include <filesystem>
 #include <memory>
@@ -59,6 +64,7 @@ struct SessionData {
   std::vector<std::string> labels;  // markers in display order
   std::vector<Edit> undo, redo;     // the edit history
   bool recovered = false;           // tracks2d.csv was stale (a crash between writes)
+  int journal_seq = 0;              // last journal.jsonl line folded in (0: none)
 
   std::filesystem::path InputPath() const;  // config.input, relative paths against dir
 };
@@ -66,15 +72,33 @@ struct SessionData {
 // Reads a session folder. Throws InputError naming the missing or bad file and field.
 SessionData LoadSession(const std::filesystem::path& dir);
 
+// Writes a complete session (config, layout, rig or null, tracks, labels, an empty history)
+// at `dir`. It is built in a folder beside `dir` and swapped in only once complete: if this
+// throws, nothing at `dir` has changed. A session already at `dir` moves to dir/previous/
+// (replacing an older previous/); a folder at `dir` that is neither empty nor a session is
+// refused.
+void WriteNewSession(const std::filesystem::path& dir, const SessionConfig& config,
+                     const ViewLayout& layout, const Rig* rig, const Tracks2D& tracks,
+                     const std::vector<std::string>& labels);
+
+enum class SessionSaveMode {
+  kRewrite,  // every change rewrites history.json, tracks2d.csv and session.json before it
+             // returns (simple; the cost grows with the take)
+  kJournal,  // every change is appended to journal.jsonl and fsynced before it returns (cost
+             // independent of the take); the other files follow on a background thread, and
+             // Flush() (also run by the destructor) writes them all and empties the journal
+};
+
 class Session {
  public:
-  // Creates a session folder (made if missing; an existing session there is replaced) with
-  // the config, a copy of the layout and of the rig (may be null), and empty tracks.
+  // Creates a session folder (WriteNewSession with empty tracks) and opens it.
   static std::unique_ptr<Session> Create(const std::filesystem::path& dir,
                                          const SessionConfig& config, const ViewLayout& layout,
-                                         const Rig* rig);
+                                         const Rig* rig,
+                                         SessionSaveMode mode = SessionSaveMode::kRewrite);
   // Opens an existing session (LoadSession), with its undo history.
-  static std::unique_ptr<Session> Open(const std::filesystem::path& dir);
+  static std::unique_ptr<Session> Open(const std::filesystem::path& dir,
+                                       SessionSaveMode mode = SessionSaveMode::kRewrite);
   ~Session();
   Session(const Session&) = delete;
   Session& operator=(const Session&) = delete;
@@ -91,18 +115,34 @@ class Session {
   void SetAutomaticResult(const Tracks2D& tracks, const std::vector<std::string>& labels);
   // Replaces the config (new range, colour or settings) and saves session.json.
   void SetConfig(const SessionConfig& config);
-  // Writes every file again.
+  // Writes every file again (and empties the journal).
   void SaveAll();
+  // kJournal: waits for the background writer, writes every derived file from the current
+  // state and empties the journal. kRewrite: nothing to do. Throws InputError on a write
+  // failure (the journal still holds every edit then).
+  void Flush();
+  SessionSaveMode save_mode() const { return mode_; }
+  // Lines in journal.jsonl not yet folded into history.json.
+  int journal_entries() const { return journal_entries_; }
 
  private:
+  class BackgroundWriter;
   Session() = default;
-  void SaveHistory();
+  void OnChange(const TracksChange& change);
+  void SaveHistory(int journal_seq);
   void SaveCurrent();
+  void AppendJournal(const std::string& line);
+  void ResetJournal();
 
   SessionData data_;
   CorrectionModel model_;
   std::string base_digest_;
   int listener_ = 0;
+  SessionSaveMode mode_ = SessionSaveMode::kRewrite;
+  int journal_fd_ = -1;
+  int journal_seq_ = 0;      // seq of the last journal line written
+  int journal_entries_ = 0;  // lines since the journal was last emptied
+  std::unique_ptr<BackgroundWriter> writer_;
 };
 
 }  // namespace mirrorcap

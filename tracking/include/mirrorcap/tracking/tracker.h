@@ -82,7 +82,7 @@ struct InitReport {
 };
 
 // What one Step did.
-struct FrameReport {
+struct TrackFrameReport {
   int frame = 0;
   std::map<TrackStatus, int> counts;  // observations written, by status
   int unassigned_detections = 0;      // detections no marker claimed (new dots, clutter)
@@ -110,7 +110,7 @@ class Tracker {
   // fixed (their detections are taken). Empty set: write all.
   void SetEditable(const std::set<std::pair<std::string, std::string>>& editable);
   // Tracks `frame_index` (the next frame in the current direction) and writes it.
-  FrameReport Step(const cv::Mat& frame_bgr, int frame_index, Tracks2D* tracks);
+  TrackFrameReport Step(const cv::Mat& frame_bgr, int frame_index, Tracks2D* tracks);
 
   const std::vector<std::string>& labels() const;
   bool has_rig() const;

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -47,9 +48,13 @@ struct Observation {
 };
 
 // All observations of a take, with lookup by (frame, view, marker).
+// Stored per frame, copy-on-write: copying a Tracks2D shares every frame's rows and costs
+// about a pointer per frame, so a snapshot for a worker thread (a re-track, a background
+// save) is cheap; the first change to a shared frame copies that frame only. A copy may be
+// read on another thread while the original is changed on its owner thread.
 class Tracks2D {
  public:
-  void Set(const Observation& obs);  // inserts or replaces
+  void Set(const Observation& obs);  // inserts or replaces; InputError for a negative frame
   void Erase(int frame, const std::string& view, const std::string& marker);
   const Observation* Find(int frame, const std::string& view, const std::string& marker) const;
   std::vector<Observation> All() const;  // sorted by frame, view, marker
@@ -57,17 +62,18 @@ class Tracks2D {
   std::vector<std::string> Views() const;
   int FrameCount() const;  // 1 + the largest frame index, 0 if empty
   std::vector<Observation> AtFrame(int frame) const;  // sorted by view, marker
-  size_t size() const { return rows_.size(); }
+  std::vector<int> Frames() const;  // frames that hold at least one row, ascending
+  size_t size() const { return size_; }
   bool operator==(const Tracks2D& other) const;  // same keys, positions and statuses
-  bool empty() const { return rows_.empty(); }
+  bool empty() const { return size_ == 0; }
+  // True when `other` shares this frame's rows unchanged (a cheap "nothing changed here").
+  bool SharesFrame(const Tracks2D& other, int frame) const;
 
  private:
-  struct Key {
-    int frame;
-    std::string view, marker;
-    auto operator<=>(const Key&) const = default;
-  };
-  std::map<Key, Observation> rows_;
+  using FrameRows = std::map<std::pair<std::string, std::string>, Observation>;  // (view, marker)
+  FrameRows& MutableFrame(int frame);
+  std::map<int, std::shared_ptr<FrameRows>> frames_;
+  size_t size_ = 0;
 };
 
 // A view name or marker label as tracks2d.csv holds it: 1 to kMaxNameLength (64) bytes of

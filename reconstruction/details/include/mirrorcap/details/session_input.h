@@ -29,6 +29,8 @@ struct DetailsSession {
   ViewLayout layout;
   std::string front_view;
   int neutral_frame = 0;       // session.json's neutral frame (0 for a bare folder)
+  int from_frame = 0;          // session.json's tracked range (0..-1 for a bare folder)
+  int to_frame = -1;
   bool from_session_json = false;
   DetailsInput input;  // input.source points into `source`
 };

@@ -1,0 +1,103 @@
+#include "mirrorcap/jobs/calibrate_job.h"
+
+#include <nlohmann/json.hpp>
+
+#include "mirrorcap/calib/rig.h"
+#include "mirrorcap/calib/target.h"
+#include "mirrorcap/capture/frame_source.h"
+#include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/common/atomic_file.h"
+#include "mirrorcap/common/errors.h"
+
+namespace mirrorcap {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+// Intrinsics from a rig.json-like file: {"camera":{fx,fy,cx,cy,dist}} (a rig.json or a
+// camera-only file from intrinsics-only mode), with the image size it was calibrated at.
+Rig LoadIntrinsicsRig(const fs::path& path) {
+  nlohmann::json j = ReadJsonFile(path);
+  Require(j.is_object() && j.contains("camera") && j["camera"].is_object(), path.string(),
+          "field 'camera' is missing");
+  nlohmann::json probe = {{"image_size", j.value("image_size", nlohmann::json::array({1, 1}))},
+                          {"camera", j["camera"]},
+                          {"views", {{{"name", "front"}, {"mirror", false}}}}};
+  return RigFromJson(probe, path.string());
+}
+
+}  // namespace
+
+bool CalibrateJobOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (input.empty()) return fail("--input: empty");
+  if (out.empty()) return fail("--out: empty");
+  if (fix_intrinsics && intrinsics.empty()) return fail("--fix-intrinsics: needs --intrinsics");
+  return true;
+}
+
+CalibrateJobSummary RunCalibrateJob(const CalibrateJobOptions& o, JobContext& ctx) {
+  std::string why;
+  Require(o.Check(&why), "calibrate", why);
+  ctx.BeginStage("open", 1);
+  CalibrationOptions options;
+  options.target = ParseTargetSpec(o.target);
+  auto source = OpenReplay(o.input);
+  if (!o.intrinsics.empty()) {
+    const Rig cam = LoadIntrinsicsRig(o.intrinsics);
+    // A camera model from another image size does not describe these frames.
+    const cv::Size size = source->FrameSize();
+    if (cam.image_size != cv::Size(1, 1))
+      Require(cam.image_size == size, o.intrinsics.string(),
+              "image_size " + std::to_string(cam.image_size.width) + "x" +
+                  std::to_string(cam.image_size.height) + " differs from the frames of " +
+                  source->Describe() + " (" + std::to_string(size.width) + "x" +
+                  std::to_string(size.height) + ")");
+    options.known_intrinsics = cam.camera;
+  }
+  options.fix_intrinsics = o.fix_intrinsics;
+  options.fix_distortion = o.fix_distortion;
+  options.fix_k3 = o.fix_k3;
+  const ViewLayout layout =
+      o.layout.empty() ? WholeImageLayout(source->FrameSize()) : LoadLayout(o.layout);
+  CheckLayoutMatchesFrame(layout, source->FrameSize(),
+                          o.layout.empty() ? o.input.string() : o.layout.string());
+  ctx.Advance(1);
+
+  std::string stage;
+  const CalibrationProgress progress = [&](const std::string& s, int done, int total) {
+    if (s != stage) {
+      stage = s;
+      ctx.BeginStage(s, total);
+    }
+    ctx.Advance(done, total);
+  };
+  CalibrateJobSummary sum;
+  const auto detections =
+      DetectTargets(*source, layout, options.target, options.num_threads, progress);
+  sum.frames_read = static_cast<int>(detections.size());
+  if (ctx.cancelled()) {
+    sum.termination = JobTermination::kCancelled;
+    sum.message = "cancelled after the board detection; nothing written";
+    return sum;
+  }
+  sum.result = CalibrateRig(detections, layout, options, progress);
+  if (ctx.cancelled()) {
+    sum.termination = JobTermination::kCancelled;
+    sum.message = "cancelled; nothing written";
+    return sum;
+  }
+  ctx.BeginStage("write", 1);
+  // The plot first: if it fails, no rig.json claims a finished calibration.
+  if (!o.plot.empty()) PlotResiduals(sum.result, o.plot.string());
+  WriteJsonAtomic(o.out, sum.result.ToJson());
+  ctx.Advance(1);
+  sum.message = sum.result.termination;
+  return sum;
+}
+
+}  // namespace mirrorcap

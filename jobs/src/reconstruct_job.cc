@@ -1,0 +1,68 @@
+#include "mirrorcap/jobs/reconstruct_job.h"
+
+#include "mirrorcap/common/errors.h"
+#include "mirrorcap/trajectories/export.h"
+#include "mirrorcap/trajectories/postprocess.h"
+#include "mirrorcap/trajectories/session_input.h"
+
+namespace mirrorcap {
+
+namespace fs = std::filesystem;
+
+bool ReconstructJobOptions::Check(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (session.empty()) return fail("--session: empty");
+  if (out.empty()) return fail("--out: empty");
+  if (!(smooth_hz >= 0)) return fail("--smooth: must be >= 0 Hz");
+  if (fill_gaps_max_frames < 0) return fail("--fill-gaps: must be >= 0 frames");
+  return true;
+}
+
+void RequireNotSessionInput(const fs::path& out, const fs::path& session_dir,
+                            const std::string& option) {
+  std::error_code ec;
+  const fs::path o = fs::weakly_canonical(fs::absolute(out), ec);
+  for (const char* name : {"session.json", "layout.json", "rig.json", "tracks2d.csv",
+                           "tracks2d.base.csv", "history.json", "journal.jsonl"}) {
+    const fs::path p = fs::weakly_canonical(fs::absolute(session_dir / name), ec);
+    Require(o != p, option,
+            out.string() + " is the session's own " + name + "; choose another output file");
+  }
+  Require(o != fs::weakly_canonical(fs::absolute(session_dir), ec), option,
+          out.string() + " is the session folder itself");
+}
+
+ReconstructJobSummary RunReconstructJob(const ReconstructJobOptions& o, JobContext& ctx) {
+  std::string why;
+  Require(o.Check(&why), "reconstruct", why);
+  ExportFormatFromPath(o.out);  // a bad extension fails before any work
+  RequireNotSessionInput(o.out, o.session, "--out");
+  ReconstructOptions options;
+  options.head_markers = ParseFrameSpec(o.frame, "--frame");
+  options.smooth_hz = o.smooth_hz;
+  options.fill_gaps_max_frames = o.fill_gaps_max_frames;
+  Require(options.Check(&why), "reconstruct", why);
+
+  ctx.BeginStage("load", 1);
+  const ReconstructInput input = LoadReconstructSession(o.session, o.input);
+  ctx.Advance(1);
+  ctx.BeginStage("reconstruct", 0);
+  ReconstructJobSummary sum;
+  sum.result = Reconstruct(input, options, [&](int d, int t) { ctx.Advance(d, t); });
+  sum.report = DescribeReconstruction(sum.result);
+  if (!sum.result.IsUsable()) {
+    sum.termination = JobTermination::kFailed;
+    sum.message = sum.result.message + "; nothing written";
+    return sum;
+  }
+  ctx.BeginStage("export", 1);
+  WriteTrajectories(o.out, sum.result.trajectories);
+  ctx.Advance(1);
+  sum.message = sum.result.message;
+  return sum;
+}
+
+}  // namespace mirrorcap
