@@ -15,6 +15,10 @@ packages=(
   xvfb xauth
   opencv-doc
   clang libfuzzer-14-dev   # scripts/fuzz.sh (libFuzzer targets) and scripts/sanitize.sh
+  # The animated face (reconstruction/animation): meshes, glTF, headless EGL on Mesa's llvmpipe
+  libtinyobjloader-dev libassimp-dev libtinygltf-dev
+  libegl-dev libopengl-dev libegl-mesa0 libgl1-mesa-dri
+  nodejs                   # runs the Khronos glTF validator in the tests (npm package, below)
 )
 
 missing=()
@@ -24,15 +28,28 @@ for p in "${packages[@]}"; do
   fi
 done
 
-if [ ${#missing[@]} -eq 0 ]; then
-  echo "setup: all ${#packages[@]} packages already installed"
-  exit 0
-fi
-
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
-echo "setup: installing ${#missing[@]} missing packages: ${missing[*]}"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -q
-$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "setup: all ${#packages[@]} packages already installed"
+else
+  echo "setup: installing ${#missing[@]} missing packages: ${missing[*]}"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -q
+  $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+# The Khronos glTF validator (npm package gltf-validator), which tests/animation_test.cc runs
+# through node on the face.glb it writes; installed into .tools/node (ignored by git).
+root=$(cd "$(dirname "$0")/.." && pwd)
+if [ ! -f "$root/.tools/node/node_modules/gltf-validator/package.json" ]; then
+  if ! command -v npm >/dev/null 2>&1; then
+    export DEBIAN_FRONTEND=noninteractive
+    $SUDO apt-get install -y -q --no-install-recommends npm
+  fi
+  echo "setup: installing gltf-validator into $root/.tools/node"
+  npm install --prefix "$root/.tools/node" --no-audit --no-fund gltf-validator@2.0.0-dev.3.10
+else
+  echo "setup: gltf-validator already installed"
+fi
 echo "setup: done"
