@@ -165,8 +165,11 @@ int main(int argc, char** argv) {
       const std::string file = std::string(take) + (take[0] == 'f' ? ".mkv" : ".mp4");
       auto* r = benchmark::RegisterBenchmark((std::string("Open/") + take + "/" + b.name).c_str(),
                                              Open, d / file, b.backend)->Unit(ms);
-      // cv::VideoCapture decodes the whole take at open: one iteration of the long ones.
-      r->Iterations(cv ? (std::string(take).find("1800") != std::string::npos ? 1 : 3) : 10);
+      // cv::VideoCapture decodes the whole take at open: one iteration of the long ones, and
+      // one repetition of the 1,800-frame FFV1 take (about a minute).
+      const bool long_take = std::string(take).find("1800") != std::string::npos;
+      r->Iterations(cv ? (long_take ? 1 : 3) : 10);
+      if (cv && std::string(take) == "ffv1_1800") r->Repetitions(1);
     }
     for (const Take& t : Takes()) {
       if (t.frames != kFrames) continue;

@@ -16,6 +16,7 @@ extern "C" {
 #include <cmath>
 #include <condition_variable>
 #include <cstdlib>
+#include <cstring>
 #include <functional>
 #include <mutex>
 #include <set>
@@ -63,7 +64,9 @@ std::mutex damage_mu;
 std::set<const DamageLog*> damage_logs;
 
 void CountingLogCallback(void* avcl, int level, const char* fmt, va_list vl) {
-  if (avcl && level <= AV_LOG_ERROR && *static_cast<const AVClass* const*>(avcl) == avcodec_get_class()) {
+  // Errors about metadata (JPEG APPn segments some cameras fill oddly) leave the pixels alone.
+  if (avcl && level <= AV_LOG_ERROR && fmt && !std::strstr(fmt, "APP") &&
+      *static_cast<const AVClass* const*>(avcl) == avcodec_get_class()) {
     auto* log = static_cast<DamageLog*>(static_cast<AVCodecContext*>(avcl)->opaque);
     std::lock_guard lock(damage_mu);
     if (damage_logs.count(log)) ++log->errors;
@@ -521,7 +524,12 @@ class LibavVideoSource : public FrameSource {
         std::string error;
         if (!cache_->Peek(cache_id_, t, &image)) {  // a prefetch may just have decoded it
           error = Decode(t, false, [] { return false; }, &image);
-          if (error.empty()) cache_->Put(cache_id_, t, image);
+          if (error.empty()) {
+            try {
+              cache_->Put(cache_id_, t, image);
+            } catch (const std::exception&) {  // out of memory: answer without caching
+            }
+          }
         }
         lock.lock();
         if (!error.empty()) failed_.insert(t);
