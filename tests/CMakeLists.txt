@@ -21,6 +21,6 @@ pkg_check_modules(REPLAY_TEST_LIBAV REQUIRED IMPORTED_TARGET libavformat libavco
 mirrorcap_add_test(replay_test SOURCES replay_test.cc LIBS mirrorcap_capture opencv_core PkgConfig::REPLAY_TEST_LIBAV)
 
 # Each module's own tests (one file per area, owned by that module's work).
-foreach(area sim calib tracking trajectories details live robustness animation)
+foreach(area sim calib tracking trajectories details live robustness animation ui)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${area}_tests.cmake OPTIONAL)
 endforeach()

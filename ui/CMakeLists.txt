@@ -1,0 +1,23 @@
+# The Qt operator application (docs/gui.md): mirrorcap_ui (presenter, widgets, main window) and
+# build/mirrorcap-gui. Built when MIRRORCAP_BUILD_GUI is on (Qt 6 Widgets found).
+find_package(Qt6 REQUIRED COMPONENTS Widgets)
+
+add_library(mirrorcap_ui STATIC
+  include/mirrorcap/ui/presenter.h
+  include/mirrorcap/ui/widgets.h
+  include/mirrorcap/ui/main_window.h
+  include/mirrorcap/ui/shortcuts.h
+  src/presenter.cc
+  src/widgets.cc
+  src/main_window.cc
+  src/shortcuts.cc
+)
+set_target_properties(mirrorcap_ui PROPERTIES AUTOMOC ON)
+target_include_directories(mirrorcap_ui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(mirrorcap_ui
+  PUBLIC Qt6::Widgets mirrorcap_jobs mirrorcap_tracking mirrorcap_capture mirrorcap_calib
+  PRIVATE opencv_imgproc)
+target_compile_definitions(mirrorcap_ui PRIVATE MIRRORCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+add_executable(mirrorcap-gui app/main.cc)
+target_link_libraries(mirrorcap-gui PRIVATE mirrorcap_ui)

@@ -1,0 +1,106 @@
+#pragma once
+// The operator application's main window: a start page (open a session, recent sessions, the
+// bundled example) and the correction workspace (three view panes, the marker table, the
+// timeline, the history, the re-track progress). Every action comes from the shortcut table
+// (shortcuts.h); the presenter (presenter.h) does the work. Thread-safety: GUI thread only.
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <QMainWindow>
+
+class QAction;
+class QLabel;
+class QListView;
+class QListWidget;
+class QProgressBar;
+class QPushButton;
+class QStackedWidget;
+class QTableView;
+
+namespace mirrorcap::ui {
+
+class HelpOverlay;
+class HistoryModel;
+class MarkerTableModel;
+class SessionPresenter;
+class TimelineWidget;
+class ViewPane;
+
+// The dark Fusion theme the application uses (image panes are dark in any case).
+void ApplyTheme();
+
+class MainWindow : public QMainWindow {
+  Q_OBJECT
+ public:
+  explicit MainWindow(QWidget* parent = nullptr);
+  ~MainWindow() override;
+
+  // Opens a session folder; a dialog names the problem when it cannot (`quiet`: only the
+  // status bar, for tests and scripts). Returns whether it opened.
+  bool OpenSession(const QString& dir, bool quiet = false);
+
+  SessionPresenter* presenter() const { return presenter_; }
+  QAction* action(const std::string& id) const;  // from the shortcut table; null if unknown
+  const std::vector<ViewPane*>& panes() const { return panes_; }
+  QTableView* marker_table() const { return table_; }
+  MarkerTableModel* marker_model() const { return marker_model_; }
+  QListView* history_view() const { return history_; }
+  TimelineWidget* timeline() const { return timeline_; }
+  QProgressBar* job_progress() const { return progress_; }
+  HelpOverlay* help_overlay() const { return help_; }
+  QWidget* start_page() const { return start_page_; }
+  void SetUnmirrored(bool unmirrored);
+
+  // The dialog-driven corrections, with their answers (the dialogs call these).
+  bool RelabelSelected(const QString& to);
+  bool MergeIntoSelected(const QString& absorbed, bool active_view_only);
+  bool SwapSelected(const QString& other, int from, int to);
+  bool Fill(bool spline, int max_gap, bool selected_only);
+
+ protected:
+  void resizeEvent(QResizeEvent*) override;
+  void closeEvent(QCloseEvent*) override;
+
+ private:
+  void BuildWorkspace();
+  void BuildStartPage();
+  void BuildActions();
+  void Trigger(const std::string& id);
+  void Nudge(double dx, double dy);
+  void UpdateTitle();
+  void UpdateStatus();
+  void SyncTableSelection();
+  void AddRecent(const QString& dir);
+  void RefreshRecent();
+  void OpenDialog();
+  void OpenExample();
+  void RelabelDialog();
+  void MergeDialog();
+  void SwapDialog();
+  void FillDialog();
+  QStringList OtherMarkers() const;
+
+  SessionPresenter* presenter_;
+  QStackedWidget* stack_ = nullptr;
+  QWidget* start_page_ = nullptr;
+  QWidget* workspace_ = nullptr;
+  QListWidget* recent_ = nullptr;
+  std::vector<ViewPane*> panes_;
+  QWidget* pane_row_ = nullptr;
+  QTableView* table_ = nullptr;
+  MarkerTableModel* marker_model_ = nullptr;
+  QListView* history_ = nullptr;
+  HistoryModel* history_model_ = nullptr;
+  TimelineWidget* timeline_ = nullptr;
+  QProgressBar* progress_ = nullptr;
+  QPushButton* cancel_ = nullptr;
+  QLabel* job_label_ = nullptr;
+  QLabel* status_ = nullptr;
+  HelpOverlay* help_ = nullptr;
+  std::map<std::string, QAction*> actions_;
+  bool unmirrored_ = false;
+};
+
+}  // namespace mirrorcap::ui

@@ -1,0 +1,737 @@
+#include "mirrorcap/ui/main_window.h"
+
+#include <atomic>
+#include <filesystem>
+#include <memory>
+#include <thread>
+
+#include <QAction>
+#include <QApplication>
+#include <QCheckBox>
+#include <QCloseEvent>
+#include <QComboBox>
+#include <QCoreApplication>
+#include <QDialog>
+#include <QDialogButtonBox>
+#include <QDir>
+#include <QFileDialog>
+#include <QFileInfo>
+#include <QFormLayout>
+#include <QGroupBox>
+#include <QHBoxLayout>
+#include <QHeaderView>
+#include <QInputDialog>
+#include <QLabel>
+#include <QListView>
+#include <QListWidget>
+#include <QMenuBar>
+#include <QMessageBox>
+#include <QPalette>
+#include <QProgressBar>
+#include <QProgressDialog>
+#include <QPushButton>
+#include <QSettings>
+#include <QSpinBox>
+#include <QSplitter>
+#include <QStackedWidget>
+#include <QStandardPaths>
+#include <QStatusBar>
+#include <QStyleFactory>
+#include <QTableView>
+#include <QTimer>
+#include <QToolBar>
+#include <QVBoxLayout>
+
+#include "mirrorcap/jobs/track_job.h"
+#include "mirrorcap/ui/presenter.h"
+#include "mirrorcap/ui/shortcuts.h"
+#include "mirrorcap/ui/widgets.h"
+
+namespace fs = std::filesystem;
+
+namespace mirrorcap::ui {
+
+namespace {
+constexpr int kMaxRecent = 8;
+QString Q(const std::string& s) { return QString::fromStdString(s); }
+std::string S(const QString& s) { return s.toStdString(); }
+
+// The bundled example take (fixtures/data/face), beside the build folder or in the source tree.
+QString ExampleTake() {
+  const QStringList candidates = {
+      QCoreApplication::applicationDirPath() + "/../fixtures/data/face",
+#ifdef MIRRORCAP_SOURCE_DIR
+      QStringLiteral(MIRRORCAP_SOURCE_DIR "/fixtures/data/face"),
+#endif
+  };
+  for (const QString& c : candidates)
+    if (QFileInfo(c + "/layout.json").exists()) return QDir(c).absolutePath();
+  return {};
+}
+}  // namespace
+
+void ApplyTheme() {
+  QApplication::setStyle(QStyleFactory::create("Fusion"));
+  QPalette p;
+  const QColor window(45, 47, 52), base(32, 34, 38), text(226, 228, 232), mid(70, 73, 80);
+  p.setColor(QPalette::Window, window);
+  p.setColor(QPalette::WindowText, text);
+  p.setColor(QPalette::Base, base);
+  p.setColor(QPalette::AlternateBase, QColor(38, 40, 45));
+  p.setColor(QPalette::ToolTipBase, QColor(20, 20, 22));
+  p.setColor(QPalette::ToolTipText, text);
+  p.setColor(QPalette::Text, text);
+  p.setColor(QPalette::Button, QColor(55, 58, 64));
+  p.setColor(QPalette::ButtonText, text);
+  p.setColor(QPalette::BrightText, Qt::red);
+  p.setColor(QPalette::Highlight, QColor(61, 143, 214));
+  p.setColor(QPalette::HighlightedText, Qt::white);
+  p.setColor(QPalette::Mid, mid);
+  p.setColor(QPalette::PlaceholderText, QColor(130, 132, 138));
+  p.setColor(QPalette::Disabled, QPalette::Text, QColor(120, 122, 128));
+  p.setColor(QPalette::Disabled, QPalette::ButtonText, QColor(120, 122, 128));
+  p.setColor(QPalette::Disabled, QPalette::WindowText, QColor(120, 122, 128));
+  QApplication::setPalette(p);
+}
+
+MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
+  presenter_ = new SessionPresenter(this);
+  stack_ = new QStackedWidget(this);
+  setCentralWidget(stack_);
+  BuildStartPage();
+  BuildWorkspace();
+  BuildActions();
+  status_ = new QLabel(this);
+  statusBar()->addPermanentWidget(status_);
+  statusBar()->setSizeGripEnabled(false);
+
+  connect(presenter_, &SessionPresenter::sessionOpened, this, [this] {
+    // Panes follow the layout's views.
+    auto* row = static_cast<QHBoxLayout*>(pane_row_->layout());
+    for (ViewPane* p : panes_) delete p;
+    panes_.clear();
+    for (int v = 0; v < int(presenter_->layout().views.size()); ++v) {
+      auto* pane = new ViewPane(presenter_, v, pane_row_);
+      pane->SetUnmirrored(unmirrored_);
+      row->addWidget(pane, 1);
+      panes_.push_back(pane);
+    }
+    table_->resizeColumnsToContents();
+    table_->horizontalHeader()->setSectionResizeMode(0, QHeaderView::Stretch);
+    stack_->setCurrentWidget(workspace_);
+    UpdateTitle();
+    UpdateStatus();
+  });
+  connect(presenter_, &SessionPresenter::frameChanged, this, [this] {
+    UpdateTitle();
+    UpdateStatus();
+  });
+  connect(presenter_, &SessionPresenter::tracksChanged, this, [this] {
+    UpdateStatus();
+    if (presenter_->IsOpen())
+      history_->scrollTo(history_->model()->index(
+          int(presenter_->session()->model().undo_stack().size()) - 1, 0));
+  });
+  connect(presenter_, &SessionPresenter::selectionChanged, this, [this] {
+    SyncTableSelection();
+    UpdateStatus();
+  });
+  connect(presenter_, &SessionPresenter::activeViewChanged, this, [this] { UpdateStatus(); });
+  connect(presenter_, &SessionPresenter::statusMessage, this,
+          [this](const QString& m) { statusBar()->showMessage(m, 8000); });
+  connect(presenter_, &SessionPresenter::errorOccurred, this,
+          [this](const QString& m) { statusBar()->showMessage(QStringLiteral("⚠ ") + m, 12000); });
+  connect(presenter_, &SessionPresenter::retrackStarted, this, [this] {
+    progress_->setRange(0, 0);
+    progress_->setValue(0);
+    cancel_->setEnabled(true);
+    job_label_->setText(tr("re-tracking ..."));
+  });
+  connect(presenter_, &SessionPresenter::retrackProgress, this, [this](int done, int total) {
+    progress_->setRange(0, std::max(1, total));
+    progress_->setValue(done);
+    job_label_->setText(tr("re-tracking: frame %1 of %2").arg(done).arg(total));
+  });
+  connect(presenter_, &SessionPresenter::retrackFinished, this, [this](const QString& m) {
+    cancel_->setEnabled(false);
+    progress_->setRange(0, 1);
+    progress_->setValue(1);
+    job_label_->setText(m);
+    timeline_->lane()->update();
+  });
+  UpdateTitle();
+  QSettings settings;
+  if (!restoreGeometry(settings.value("window/geometry").toByteArray())) resize(1600, 960);
+}
+
+MainWindow::~MainWindow() = default;
+
+void MainWindow::BuildStartPage() {
+  start_page_ = new QWidget(stack_);
+  auto* outer = new QVBoxLayout(start_page_);
+  auto* column = new QWidget(start_page_);
+  column->setMaximumWidth(560);
+  auto* v = new QVBoxLayout(column);
+  auto* title = new QLabel(tr("MirrorCap"), column);
+  QFont tf = title->font();
+  tf.setPointSizeF(tf.pointSizeF() * 2.4);
+  tf.setBold(true);
+  title->setFont(tf);
+  auto* sub = new QLabel(tr("Marker correction for mirror-rig facial capture.\n"
+                            "Open a session folder written by `mirrorcap track`."),
+                         column);
+  sub->setStyleSheet("color: #a8abb2");
+  auto* open = new QPushButton(tr("Open session ..."), column);
+  auto* example = new QPushButton(tr("Open bundled example"), column);
+  example->setToolTip(tr("Tracks the bundled 12-frame face take into a session of its own "
+                         "(once) and opens it"));
+  open->setMinimumHeight(34);
+  example->setMinimumHeight(34);
+  connect(open, &QPushButton::clicked, this, [this] { OpenDialog(); });
+  connect(example, &QPushButton::clicked, this, [this] { OpenExample(); });
+  auto* buttons = new QHBoxLayout;
+  buttons->addWidget(open);
+  buttons->addWidget(example);
+  recent_ = new QListWidget(column);
+  recent_->setMinimumHeight(180);
+  connect(recent_, &QListWidget::itemActivated, this,
+          [this](QListWidgetItem* item) { OpenSession(item->data(Qt::UserRole).toString()); });
+  v->addWidget(title);
+  v->addWidget(sub);
+  v->addSpacing(16);
+  v->addLayout(buttons);
+  v->addSpacing(16);
+  v->addWidget(new QLabel(tr("Recent sessions (double-click to open)"), column));
+  v->addWidget(recent_);
+  outer->addStretch(1);
+  outer->addWidget(column, 0, Qt::AlignHCenter);
+  outer->addStretch(2);
+  stack_->addWidget(start_page_);
+  RefreshRecent();
+}
+
+void MainWindow::BuildWorkspace() {
+  workspace_ = new QWidget(stack_);
+  auto* v = new QVBoxLayout(workspace_);
+  v->setContentsMargins(4, 4, 4, 0);
+  v->setSpacing(4);
+  auto* split = new QSplitter(Qt::Horizontal, workspace_);
+
+  auto* left = new QWidget(split);
+  auto* lv = new QVBoxLayout(left);
+  lv->setContentsMargins(0, 0, 0, 0);
+  lv->setSpacing(2);
+  pane_row_ = new QWidget(left);
+  auto* row = new QHBoxLayout(pane_row_);
+  row->setContentsMargins(0, 0, 0, 0);
+  row->setSpacing(4);
+  lv->addWidget(pane_row_, 1);
+  lv->addWidget(new LegendWidget(left));
+
+  auto* side = new QSplitter(Qt::Vertical, split);
+  auto* markers = new QGroupBox(tr("Markers at this frame"), side);
+  auto* mv = new QVBoxLayout(markers);
+  mv->setContentsMargins(4, 4, 4, 4);
+  marker_model_ = new MarkerTableModel(presenter_, this);
+  table_ = new QTableView(markers);
+  table_->setModel(marker_model_);
+  table_->setSelectionBehavior(QAbstractItemView::SelectRows);
+  table_->setSelectionMode(QAbstractItemView::SingleSelection);
+  table_->setFocusPolicy(Qt::NoFocus);  // keys belong to the window's shortcuts
+  table_->verticalHeader()->hide();
+  table_->verticalHeader()->setDefaultSectionSize(table_->fontMetrics().height() + 6);
+  table_->setAlternatingRowColors(true);
+  table_->setEditTriggers(QAbstractItemView::NoEditTriggers);
+  mv->addWidget(table_);
+  connect(table_->selectionModel(), &QItemSelectionModel::currentRowChanged, this,
+          [this](const QModelIndex& current) {
+            if (current.isValid()) presenter_->Select(marker_model_->MarkerOf(current.row()));
+          });
+  connect(marker_model_, &QAbstractItemModel::modelReset, this, [this] { SyncTableSelection(); });
+
+  auto* history = new QGroupBox(tr("History (undo / redo)"), side);
+  auto* hv = new QVBoxLayout(history);
+  hv->setContentsMargins(4, 4, 4, 4);
+  history_model_ = new HistoryModel(presenter_, this);
+  history_ = new QListView(history);
+  history_->setModel(history_model_);
+  history_->setFocusPolicy(Qt::NoFocus);
+  history_->setSelectionMode(QAbstractItemView::NoSelection);
+  history_->setToolTip(tr("Every correction is one step, saved as it is made. "
+                          "Greyed: undone, Ctrl+Shift+Z brings it back"));
+  hv->addWidget(history_);
+
+  auto* job = new QGroupBox(tr("Re-track"), side);
+  auto* jv = new QVBoxLayout(job);
+  jv->setContentsMargins(6, 4, 6, 6);
+  job_label_ = new QLabel(tr("T forward, Shift+T backward from this frame"), job);
+  job_label_->setWordWrap(true);
+  progress_ = new QProgressBar(job);
+  progress_->setRange(0, 1);
+  progress_->setValue(0);
+  progress_->setTextVisible(true);
+  cancel_ = new QPushButton(tr("Cancel"), job);
+  cancel_->setEnabled(false);
+  cancel_->setFocusPolicy(Qt::NoFocus);
+  connect(cancel_, &QPushButton::clicked, presenter_, &SessionPresenter::CancelRetrack);
+  auto* jr = new QHBoxLayout;
+  jr->addWidget(progress_, 1);
+  jr->addWidget(cancel_);
+  jv->addWidget(job_label_);
+  jv->addLayout(jr);
+  side->addWidget(markers);
+  side->addWidget(history);
+  side->addWidget(job);
+  side->setStretchFactor(0, 3);
+  side->setStretchFactor(1, 2);
+  side->setStretchFactor(2, 0);
+
+  split->addWidget(left);
+  split->addWidget(side);
+  split->setStretchFactor(0, 1);
+  split->setStretchFactor(1, 0);
+  split->setSizes({1300, 380});
+  side->setMinimumWidth(300);
+
+  timeline_ = new TimelineWidget(presenter_, workspace_);
+  v->addWidget(split, 1);
+  v->addWidget(timeline_);
+  help_ = new HelpOverlay(workspace_);
+  stack_->addWidget(workspace_);
+}
+
+void MainWindow::BuildActions() {
+  const std::map<std::string, std::function<void()>> handlers = {
+      {"next_frame", [this] { presenter_->SetFrame(presenter_->frame() + 1); }},
+      {"prev_frame", [this] { presenter_->SetFrame(presenter_->frame() - 1); }},
+      {"first_frame", [this] { presenter_->SetFrame(presenter_->FirstFrame()); }},
+      {"last_frame", [this] { presenter_->SetFrame(presenter_->LastFrame()); }},
+      {"forward_10", [this] { presenter_->SetFrame(presenter_->frame() + 10); }},
+      {"back_10", [this] { presenter_->SetFrame(presenter_->frame() - 10); }},
+      {"next_flagged",
+       [this] {
+         const int f = presenter_->NextFlaggedFrame(+1);
+         if (f >= 0) presenter_->SetFrame(f);
+         else statusBar()->showMessage(tr("no flagged observation after this frame"), 5000);
+       }},
+      {"prev_flagged",
+       [this] {
+         const int f = presenter_->NextFlaggedFrame(-1);
+         if (f >= 0) presenter_->SetFrame(f);
+         else statusBar()->showMessage(tr("no flagged observation before this frame"), 5000);
+       }},
+      {"next_marker",
+       [this] {
+         if (!presenter_->SelectNextWithPosition(+1))
+           statusBar()->showMessage(tr("no marker with a position in this view"), 5000);
+       }},
+      {"prev_marker",
+       [this] {
+         if (!presenter_->SelectNextWithPosition(-1))
+           statusBar()->showMessage(tr("no marker with a position in this view"), 5000);
+       }},
+      {"view_1", [this] { presenter_->SetActiveView(0); }},
+      {"view_2", [this] { presenter_->SetActiveView(1); }},
+      {"view_3", [this] { presenter_->SetActiveView(2); }},
+      {"nudge_left", [this] { Nudge(-1, 0); }},
+      {"nudge_right", [this] { Nudge(1, 0); }},
+      {"nudge_up", [this] { Nudge(0, -1); }},
+      {"nudge_down", [this] { Nudge(0, 1); }},
+      {"fine_left", [this] { Nudge(-0.1, 0); }},
+      {"fine_right", [this] { Nudge(0.1, 0); }},
+      {"fine_up", [this] { Nudge(0, -0.1); }},
+      {"fine_down", [this] { Nudge(0, 0.1); }},
+      {"accept", [this] { presenter_->Accept(presenter_->active_view(), presenter_->selected()); }},
+      {"place_predicted",
+       [this] {
+         const int v = presenter_->active_view();
+         const auto pred = presenter_->PredictedPosition(v, presenter_->selected());
+         if (!pred) {
+           statusBar()->showMessage(tr("no prediction: place the marker in two other views first"), 6000);
+           return;
+         }
+         if (presenter_->At(v, presenter_->selected()))
+           presenter_->Move(v, presenter_->selected(), QPointF(pred->x, pred->y));
+         else
+           presenter_->Add(v, presenter_->selected(), QPointF(pred->x, pred->y), false);
+       }},
+      {"delete",
+       [this] { presenter_->Delete(presenter_->active_view(), presenter_->selected(), false); }},
+      {"delete_track",
+       [this] { presenter_->Delete(presenter_->active_view(), presenter_->selected(), true); }},
+      {"occlude", [this] { presenter_->Occlude(presenter_->active_view(), presenter_->selected()); }},
+      {"relabel", [this] { RelabelDialog(); }},
+      {"merge", [this] { MergeDialog(); }},
+      {"swap", [this] { SwapDialog(); }},
+      {"fill", [this] { FillDialog(); }},
+      {"undo", [this] { presenter_->Undo(); }},
+      {"redo", [this] { presenter_->Redo(); }},
+      {"retrack_forward", [this] { presenter_->StartRetrack(+1, false); }},
+      {"retrack_backward", [this] { presenter_->StartRetrack(-1, false); }},
+      {"retrack_selected", [this] { presenter_->StartRetrack(+1, true); }},
+      {"cancel",
+       [this] {
+         if (help_->isVisible()) help_->hide();
+         else presenter_->CancelRetrack();
+       }},
+      {"unmirror", [this] { SetUnmirrored(!unmirrored_); }},
+      {"reset_zoom",
+       [this] {
+         for (ViewPane* p : panes_) p->ResetZoom();
+       }},
+      {"help",
+       [this] {
+         if (help_->isVisible()) {
+           help_->hide();
+           return;
+         }
+         help_->setGeometry(workspace_->rect());
+         help_->raise();
+         help_->show();
+       }},
+      {"open", [this] { OpenDialog(); }},
+      {"quit", [this] { close(); }},
+  };
+  // Actions that need a selected marker say so instead of failing quietly.
+  const std::set<std::string> need_selection = {
+      "nudge_left", "nudge_right", "nudge_up", "nudge_down", "fine_left", "fine_right",
+      "fine_up", "fine_down", "accept", "place_predicted", "delete", "delete_track",
+      "occlude", "relabel", "merge", "swap"};
+  const std::set<std::string> need_session = {"open", "quit", "help", "cancel"};
+
+  std::map<std::string, QMenu*> menus;
+  const std::map<std::string, QString> menu_of = {
+      {"Session", tr("&File")}, {"Frames", tr("&Navigate")}, {"Selection", tr("&Navigate")},
+      {"Correct", tr("&Edit")}, {"Track", tr("&Track")},     {"View", tr("&View")}};
+  for (const QString& name : {tr("&File"), tr("&Edit"), tr("&Navigate"), tr("&Track"), tr("&View")})
+    menus[S(name)] = menuBar()->addMenu(name);
+
+  for (const ShortcutSpec& spec : ShortcutTable()) {
+    auto* a = new QAction(Q(spec.text), this);
+    QList<QKeySequence> keys;
+    for (const std::string& k : spec.keys) keys << QKeySequence(Q(k));
+    a->setShortcuts(keys);
+    a->setShortcutContext(Qt::WindowShortcut);
+    a->setObjectName(Q(spec.id));
+    const auto it = handlers.find(spec.id);
+    const std::function<void()> fn = it == handlers.end() ? std::function<void()>() : it->second;
+    const bool selection = need_selection.count(spec.id) > 0;
+    const bool session = need_session.count(spec.id) == 0;
+    connect(a, &QAction::triggered, this, [this, fn, selection, session] {
+      if (session && !presenter_->IsOpen()) return;
+      if (selection && presenter_->selected().empty()) {
+        statusBar()->showMessage(tr("select a marker first (Tab, or click one)"), 5000);
+        return;
+      }
+      if (fn) fn();
+    });
+    addAction(a);  // shortcuts work whichever widget has focus
+    actions_[spec.id] = a;
+    const auto m = menu_of.find(spec.group);
+    if (m != menu_of.end()) menus[S(m->second)]->addAction(a);
+  }
+  actions_["unmirror"]->setCheckable(true);
+  // File menu extras.
+  QMenu* file = menus[S(tr("&File"))];
+  auto* example = new QAction(tr("Open bundled example"), this);
+  connect(example, &QAction::triggered, this, [this] { OpenExample(); });
+  file->insertAction(actions_["quit"], example);
+  file->insertSeparator(actions_["quit"]);
+  auto* close_session = new QAction(tr("Close session"), this);
+  connect(close_session, &QAction::triggered, this, [this] {
+    presenter_->Close();
+    RefreshRecent();
+    stack_->setCurrentWidget(start_page_);
+    UpdateTitle();
+  });
+  file->insertAction(actions_["quit"], close_session);
+}
+
+void MainWindow::Trigger(const std::string& id) {
+  if (QAction* a = action(id)) a->trigger();
+}
+
+QAction* MainWindow::action(const std::string& id) const {
+  const auto it = actions_.find(id);
+  return it == actions_.end() ? nullptr : it->second;
+}
+
+void MainWindow::Nudge(double dx, double dy) {
+  const int v = presenter_->active_view();
+  const Observation* o = presenter_->At(v, presenter_->selected());
+  if (!o || !HasPosition(o->status)) {
+    statusBar()->showMessage(tr("the selected marker has no position in this view"), 5000);
+    return;
+  }
+  // Arrows move on screen: an un-mirrored mirror view is flipped left-right.
+  if (unmirrored_ && presenter_->layout().views[v].mirror) dx = -dx;
+  presenter_->Move(v, presenter_->selected(), QPointF(o->u_px + dx, o->v_px + dy));
+}
+
+void MainWindow::SetUnmirrored(bool unmirrored) {
+  unmirrored_ = unmirrored;
+  for (ViewPane* p : panes_) p->SetUnmirrored(unmirrored);
+  if (QAction* a = action("unmirror")) a->setChecked(unmirrored);
+}
+
+bool MainWindow::OpenSession(const QString& dir, bool quiet) {
+  QString error;
+  if (!presenter_->Open(dir, &error)) {
+    if (quiet)
+      statusBar()->showMessage(QStringLiteral("⚠ ") + error);
+    else
+      QMessageBox::warning(this, tr("Cannot open the session"), error);
+    return false;
+  }
+  AddRecent(QDir(dir).absolutePath());
+  const int flagged = presenter_->FlaggedTotal();
+  statusBar()->showMessage(
+      tr("opened %1: %2 markers, frames %3..%4, %5 observations flagged for review (N jumps to "
+         "the next)")
+          .arg(presenter_->SessionName())
+          .arg(presenter_->labels().size())
+          .arg(presenter_->FirstFrame())
+          .arg(presenter_->LastFrame())
+          .arg(flagged),
+      15000);
+  return true;
+}
+
+void MainWindow::OpenDialog() {
+  const QString dir = QFileDialog::getExistingDirectory(this, tr("Open a session folder"));
+  if (!dir.isEmpty()) OpenSession(dir);
+}
+
+void MainWindow::OpenExample() {
+  const QString take = ExampleTake();
+  if (take.isEmpty()) {
+    QMessageBox::warning(this, tr("No bundled example"),
+                         tr("fixtures/data/face was not found beside this program."));
+    return;
+  }
+  const QString dir =
+      QStandardPaths::writableLocation(QStandardPaths::AppLocalDataLocation) + "/example-session";
+  if (QFileInfo(dir + "/session.json").exists()) {  // tracked before: keep its corrections
+    OpenSession(dir);
+    return;
+  }
+  QDir().mkpath(QFileInfo(dir).absolutePath());
+  TrackJobOptions options;
+  options.input = S(take);
+  options.layout = S(take + "/layout.json");
+  options.rig = S(take + "/rig_truth.json");
+  options.session = S(dir);
+  auto context = std::make_shared<JobContext>();
+  auto error = std::make_shared<std::string>();
+  auto done = std::make_shared<std::atomic<bool>>(false);
+  QProgressDialog progress(tr("Tracking the bundled example ..."), tr("Cancel"), 0, 0, this);
+  progress.setWindowModality(Qt::WindowModal);
+  progress.setMinimumDuration(0);
+  std::thread worker([options, context, error, done] {
+    try {
+      const TrackJobSummary s = RunTrackJob(options, *context);
+      if (!s.IsUsable()) *error = s.message;
+    } catch (const std::exception& e) {
+      *error = e.what();
+    }
+    done->store(true);
+  });
+  QTimer poll;
+  connect(&poll, &QTimer::timeout, this, [&] {
+    const JobProgress p = context->Snapshot();
+    progress.setLabelText(tr("Tracking the bundled example: %1").arg(Q(p.stage)));
+    progress.setMaximum(std::max(0, p.total));
+    progress.setValue(p.done);
+    if (done->load()) progress.reset();
+  });
+  connect(&progress, &QProgressDialog::canceled, this, [context] { context->Cancel(); });
+  poll.start(50);
+  while (!done->load()) QCoreApplication::processEvents(QEventLoop::AllEvents, 50);
+  poll.stop();
+  worker.join();
+  progress.reset();
+  if (!error->empty()) {
+    QMessageBox::warning(this, tr("The example could not be tracked"), Q(*error));
+    return;
+  }
+  OpenSession(dir);
+}
+
+void MainWindow::AddRecent(const QString& dir) {
+  QSettings settings;
+  QStringList recent = settings.value("recent").toStringList();
+  recent.removeAll(dir);
+  recent.prepend(dir);
+  while (recent.size() > kMaxRecent) recent.removeLast();
+  settings.setValue("recent", recent);
+  RefreshRecent();
+}
+
+void MainWindow::RefreshRecent() {
+  recent_->clear();
+  QSettings settings;
+  for (const QString& dir : settings.value("recent").toStringList()) {
+    if (!QFileInfo(dir + "/session.json").exists()) continue;
+    auto* item = new QListWidgetItem(QFileInfo(dir).fileName() + "    " + dir, recent_);
+    item->setData(Qt::UserRole, dir);
+  }
+  if (recent_->count() == 0) {
+    auto* item = new QListWidgetItem(tr("(none yet)"), recent_);
+    item->setFlags(Qt::NoItemFlags);
+  }
+}
+
+void MainWindow::UpdateTitle() {
+  if (!presenter_->IsOpen()) {
+    setWindowTitle(tr("MirrorCap"));
+    return;
+  }
+  setWindowTitle(tr("%1 — frame %2 — MirrorCap").arg(presenter_->SessionName()).arg(presenter_->frame()));
+}
+
+void MainWindow::UpdateStatus() {
+  if (!presenter_->IsOpen()) {
+    status_->clear();
+    return;
+  }
+  const std::string& sel = presenter_->selected();
+  const int v = presenter_->active_view();
+  QString text = tr("active view: %1").arg(Q(presenter_->layout().views[v].name));
+  if (!sel.empty()) {
+    text += tr("   selected: %1").arg(Q(sel));
+    const Observation* o = presenter_->At(v, sel);
+    if (o && HasPosition(o->status))
+      text += QStringLiteral(" (%1, %2 px, %3)")
+                  .arg(o->u_px, 0, 'f', 2)
+                  .arg(o->v_px, 0, 'f', 2)
+                  .arg(QString::fromUtf8(TrackStatusName(o->status)));
+    else
+      text += o ? QStringLiteral(" (%1)").arg(QString::fromUtf8(TrackStatusName(o->status)))
+                : tr(" (not in this view: click to place)");
+  }
+  status_->setText(text + "   ");
+}
+
+void MainWindow::SyncTableSelection() {
+  const int row = marker_model_->RowOf(presenter_->selected());
+  const QSignalBlocker block(table_->selectionModel());
+  if (row < 0) {
+    table_->selectionModel()->clearSelection();
+    table_->selectionModel()->setCurrentIndex(QModelIndex(), QItemSelectionModel::Clear);
+  } else {
+    const QModelIndex index = marker_model_->index(row, 0);
+    table_->selectionModel()->setCurrentIndex(
+        index, QItemSelectionModel::ClearAndSelect | QItemSelectionModel::Rows);
+    table_->scrollTo(index);
+  }
+  table_->viewport()->update();
+}
+
+QStringList MainWindow::OtherMarkers() const {
+  QStringList out;
+  for (const std::string& l : presenter_->labels())
+    if (l != presenter_->selected()) out << Q(l);
+  return out;
+}
+
+bool MainWindow::RelabelSelected(const QString& to) {
+  return presenter_->Relabel(presenter_->selected(), S(to.trimmed()));
+}
+
+bool MainWindow::MergeIntoSelected(const QString& absorbed, bool active_view_only) {
+  return presenter_->Merge(presenter_->selected(), S(absorbed),
+                           active_view_only ? presenter_->active_view() : -1);
+}
+
+bool MainWindow::SwapSelected(const QString& other, int from, int to) {
+  return presenter_->Swap(presenter_->active_view(), presenter_->selected(), S(other), from, to);
+}
+
+bool MainWindow::Fill(bool spline, int max_gap, bool selected_only) {
+  return presenter_->FillGaps(spline ? GapFill::kSpline : GapFill::kLinear, max_gap, -1,
+                              selected_only ? presenter_->selected() : std::string());
+}
+
+void MainWindow::RelabelDialog() {
+  bool ok = false;
+  const QString to = QInputDialog::getText(
+      this, tr("Relabel"), tr("New label for %1 (in every view and frame):").arg(Q(presenter_->selected())),
+      QLineEdit::Normal, Q(presenter_->selected()), &ok);
+  if (ok && !to.trimmed().isEmpty()) RelabelSelected(to);
+}
+
+void MainWindow::MergeDialog() {
+  QDialog d(this);
+  d.setWindowTitle(tr("Merge into %1").arg(Q(presenter_->selected())));
+  auto* form = new QFormLayout(&d);
+  auto* marker = new QComboBox(&d);
+  marker->addItems(OtherMarkers());
+  auto* scope = new QComboBox(&d);
+  scope->addItems({tr("every view"), tr("the active view only")});
+  form->addRow(tr("absorb marker"), marker);
+  form->addRow(tr("in"), scope);
+  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, &d);
+  form->addRow(buttons);
+  connect(buttons, &QDialogButtonBox::accepted, &d, &QDialog::accept);
+  connect(buttons, &QDialogButtonBox::rejected, &d, &QDialog::reject);
+  if (d.exec() == QDialog::Accepted) MergeIntoSelected(marker->currentText(), scope->currentIndex() == 1);
+}
+
+void MainWindow::SwapDialog() {
+  QDialog d(this);
+  d.setWindowTitle(tr("Swap %1 in %2")
+                       .arg(Q(presenter_->selected()),
+                            Q(presenter_->layout().views[presenter_->active_view()].name)));
+  auto* form = new QFormLayout(&d);
+  auto* marker = new QComboBox(&d);
+  marker->addItems(OtherMarkers());
+  auto* from = new QSpinBox(&d);
+  auto* to = new QSpinBox(&d);
+  for (QSpinBox* s : {from, to}) s->setRange(presenter_->FirstFrame(), presenter_->LastFrame());
+  from->setValue(presenter_->frame());
+  to->setValue(presenter_->LastFrame());
+  form->addRow(tr("with marker"), marker);
+  form->addRow(tr("from frame"), from);
+  form->addRow(tr("to frame"), to);
+  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, &d);
+  form->addRow(buttons);
+  connect(buttons, &QDialogButtonBox::accepted, &d, &QDialog::accept);
+  connect(buttons, &QDialogButtonBox::rejected, &d, &QDialog::reject);
+  if (d.exec() == QDialog::Accepted) SwapSelected(marker->currentText(), from->value(), to->value());
+}
+
+void MainWindow::FillDialog() {
+  QDialog d(this);
+  d.setWindowTitle(tr("Fill gaps"));
+  auto* form = new QFormLayout(&d);
+  auto* method = new QComboBox(&d);
+  method->addItems({tr("linear"), tr("spline (cubic Hermite)")});
+  auto* gap = new QSpinBox(&d);
+  gap->setRange(1, 1000);
+  gap->setValue(10);
+  auto* scope = new QComboBox(&d);
+  scope->addItem(tr("every marker"));
+  if (!presenter_->selected().empty()) scope->addItem(tr("only %1").arg(Q(presenter_->selected())));
+  form->addRow(tr("method"), method);
+  form->addRow(tr("longest gap, frames"), gap);
+  form->addRow(tr("markers"), scope);
+  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, &d);
+  form->addRow(buttons);
+  connect(buttons, &QDialogButtonBox::accepted, &d, &QDialog::accept);
+  connect(buttons, &QDialogButtonBox::rejected, &d, &QDialog::reject);
+  if (d.exec() == QDialog::Accepted) Fill(method->currentIndex() == 1, gap->value(), scope->currentIndex() == 1);
+}
+
+void MainWindow::resizeEvent(QResizeEvent* e) {
+  QMainWindow::resizeEvent(e);
+  if (help_ && help_->isVisible()) help_->setGeometry(workspace_->rect());
+}
+
+void MainWindow::closeEvent(QCloseEvent* e) {
+  QSettings settings;
+  settings.setValue("window/geometry", saveGeometry());
+  presenter_->Close();  // flushes: every derived file written, the journal folded in
+  e->accept();
+}
+
+}  // namespace mirrorcap::ui
