@@ -498,30 +498,34 @@ TEST(AnimationJob, DetailDiffersFromPlainOnlyWhereTheRatiosHaveWrinkles) {
   const RenderView view = FrameMesh(rt.vertices[0], rt.performer_to_model.R.transpose(), 30, 1.5);
   const cv::Mat uv = renderer.RenderUv(rt.vertices[11], view);
   // Where the ratio images have wrinkles: the relief of frame 11's normal map (made from the
-  // truth ratio) tilts the normal by more than 2 degrees (dilated by 3 px for the texture
-  // filtering and the placement); strong relief: more than 5 degrees.
+  // truth ratio), in levels of its x and y components from the flat 128 (8-bit z cannot resolve
+  // small tilts; 2.2 levels = 1 degree), max-filtered over 7 x 7 px for the texture filtering
+  // and the placement.
   const cv::Mat nmap = cv::imread((s->normals / "normal" / "normal_00011.png").string());
-  cv::Mat wrinkle(nmap.size(), CV_8U), strong(nmap.size(), CV_8U);
+  cv::Mat relief(nmap.size(), CV_8U), strong(nmap.size(), CV_8U);
   for (int y = 0; y < nmap.rows; ++y)
     for (int x = 0; x < nmap.cols; ++x) {
-      const double nz = nmap.at<cv::Vec3b>(y, x)[0] / 127.5 - 1;
-      wrinkle.at<uchar>(y, x) = nz < std::cos(2 * M_PI / 180) ? 255 : 0;
-      strong.at<uchar>(y, x) = nz < std::cos(5 * M_PI / 180) ? 255 : 0;
+      const cv::Vec3b& n = nmap.at<cv::Vec3b>(y, x);
+      const double lv = std::hypot(n[2] - 128, n[1] - 128);
+      relief.at<uchar>(y, x) = cv::saturate_cast<uchar>(lv);
+      strong.at<uchar>(y, x) = lv / 127.5 > std::sin(5 * M_PI / 180) ? 255 : 0;
     }
-  cv::dilate(wrinkle, wrinkle, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7)));
+  cv::dilate(relief, relief, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(7, 7)));
   const cv::Mat d = cv::imread((o.out / "render/detail_00011.png").string());
   const cv::Mat p = cv::imread((o.out / "render/plain_00011.png").string());
   cv::Mat diff;
   cv::absdiff(d, p, diff);
   cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
-  // Region by region (16 x 16 px blocks): a block whose pixels see no wrinkle must not change;
-  // most blocks that see strong wrinkles must.
+  // Region by region (16 x 16 px blocks of the render): the largest relief its pixels see
+  // against the largest change between the renders.
   const int B = 16;
-  cv::Mat seen_wrinkle(480, 720, CV_8UC3, cv::Scalar(0, 0, 0));  // for a look: render px -> mask
-  int quiet_blocks = 0, quiet_changed = 0, wrinkle_blocks = 0, wrinkle_changed = 0;
+  int flat_blocks = 0, flat_changed = 0, strong_blocks = 0, strong_changed = 0;
+  std::vector<double> block_relief, block_diff;
+  int bucket_n[4] = {0, 0, 0, 0};
+  double bucket_diff[4] = {0, 0, 0, 0};
   for (int by = 0; by + B <= 480; by += B)
     for (int bx = 0; bx + B <= 720; bx += B) {
-      int seen = 0, wr = 0, st = 0, max_diff = 0;
+      int seen = 0, st = 0, max_diff = 0, max_relief = 0;
       for (int y = by; y < by + B; ++y)
         for (int x = bx; x < bx + B; ++x) {
           max_diff = std::max<int>(max_diff, diff.at<uchar>(y, x));
@@ -532,32 +536,67 @@ TEST(AnimationJob, DetailDiffersFromPlainOnlyWhereTheRatiosHaveWrinkles) {
           if (tx < 0 || ty < 0 || tx > T - 1 || ty > T - 1) continue;
           const cv::Vec2f q = place.map.at<cv::Vec2f>(static_cast<int>(ty + 0.5f), static_cast<int>(tx + 0.5f));
           const int qx = static_cast<int>(std::lround(q[0])), qy = static_cast<int>(std::lround(q[1]));
-          if (qx < 0 || qy < 0 || qx >= wrinkle.cols || qy >= wrinkle.rows) continue;
-          wr += wrinkle.at<uchar>(qy, qx) != 0;
-          seen_wrinkle.at<cv::Vec3b>(y, x) = cv::Vec3b(60, wrinkle.at<uchar>(qy, qx), strong.at<uchar>(qy, qx));
+          if (qx < 0 || qy < 0 || qx >= relief.cols || qy >= relief.rows) continue;
+          max_relief = std::max<int>(max_relief, relief.at<uchar>(qy, qx));
           st += strong.at<uchar>(qy, qx) != 0;
         }
       if (seen == 0) {
         EXPECT_EQ(max_diff, 0) << "background block " << bx << "," << by;
         continue;
       }
-      if (wr == 0) {
-        ++quiet_blocks;
-        quiet_changed += max_diff > 3;
-        if (max_diff > 3) cv::rectangle(seen_wrinkle, cv::Rect(bx, by, B, B), cv::Scalar(255, 255, 255));
-      } else if (st > B * B / 4) {
-        ++wrinkle_blocks;
-        wrinkle_changed += max_diff > 3;
+      const int bucket = max_relief <= 2 ? 0 : max_relief <= 5 ? 1 : max_relief <= 11 ? 2 : 3;
+      ++bucket_n[bucket];
+      bucket_diff[bucket] += max_diff;
+      block_relief.push_back(max_relief);
+      block_diff.push_back(max_diff);
+      if (max_relief <= 2) {
+        ++flat_blocks;
+        flat_changed += max_diff > 3;
+      }
+      if (st > B * B / 4) {
+        ++strong_blocks;
+        strong_changed += max_diff > 3;
       }
     }
-  cv::imwrite((o.out / "wrinkle_seen.png").string(), seen_wrinkle);
   cv::imwrite((o.out / "diff_x16.png").string(), diff * 16);
-  std::printf("region compare: %d of %d blocks without wrinkles changed by more than 3 levels, %d of %d blocks with "
-              "wrinkles did\n", quiet_changed, quiet_blocks, wrinkle_changed, wrinkle_blocks);
-  EXPECT_GT(quiet_blocks, 150);
-  EXPECT_LE(quiet_changed, quiet_blocks / 50);
-  EXPECT_GT(wrinkle_blocks, 10);
-  EXPECT_GE(wrinkle_changed, wrinkle_blocks * 7 / 10);
+  std::printf("region compare (frame 11, 16x16 blocks): relief <= 2 levels: %d blocks, mean max change %.1f levels; "
+              "2-5: %d, %.1f; 5-11: %d, %.1f; > 11: %d, %.1f\n",
+              bucket_n[0], bucket_n[0] ? bucket_diff[0] / bucket_n[0] : 0.0, bucket_n[1],
+              bucket_n[1] ? bucket_diff[1] / bucket_n[1] : 0.0, bucket_n[2], bucket_n[2] ? bucket_diff[2] / bucket_n[2] : 0.0,
+              bucket_n[3], bucket_n[3] ? bucket_diff[3] / bucket_n[3] : 0.0);
+  std::printf("region compare: %d of %d flat blocks changed by more than 3 levels, %d of %d strongly wrinkled blocks did\n",
+              flat_changed, flat_blocks, strong_changed, strong_blocks);
+  EXPECT_GE(flat_blocks, 10);
+  EXPECT_EQ(flat_changed, 0);
+  EXPECT_GT(strong_blocks, 10);
+  EXPECT_GE(strong_changed, strong_blocks * 9 / 10);
+  // The change follows the relief: rank correlation over the face's blocks.
+  auto ranks = [](const std::vector<double>& v) {
+    std::vector<int> idx(v.size());
+    for (size_t i = 0; i < v.size(); ++i) idx[i] = static_cast<int>(i);
+    std::sort(idx.begin(), idx.end(), [&](int a, int b) { return v[a] < v[b]; });
+    std::vector<double> r(v.size());
+    for (size_t i = 0; i < idx.size();) {
+      size_t j = i;
+      while (j + 1 < idx.size() && v[idx[j + 1]] == v[idx[i]]) ++j;
+      for (size_t k = i; k <= j; ++k) r[idx[k]] = 0.5 * (i + j);
+      i = j + 1;
+    }
+    return r;
+  };
+  const auto ra = ranks(block_relief), rb = ranks(block_diff);
+  double ma = 0, mb = 0, sab = 0, saa = 0, sbb = 0;
+  for (size_t i = 0; i < ra.size(); ++i) ma += ra[i], mb += rb[i];
+  ma /= ra.size();
+  mb /= rb.size();
+  for (size_t i = 0; i < ra.size(); ++i) {
+    sab += (ra[i] - ma) * (rb[i] - mb);
+    saa += (ra[i] - ma) * (ra[i] - ma);
+    sbb += (rb[i] - mb) * (rb[i] - mb);
+  }
+  const double rho = sab / std::sqrt(saa * sbb);
+  std::printf("region compare: rank correlation of relief and change over %zu face blocks %.2f\n", ra.size(), rho);
+  EXPECT_GT(rho, 0.6);
 
   // glTF: 3 morph targets (keyframes), an animation as long as the take.
   const GlbInfo g = ReadGlbJson(o.out / "face.glb");
