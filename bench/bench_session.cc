@@ -26,9 +26,9 @@ constexpr int kFrames = 18000, kMarkers = 100;
 ViewLayout BigLayout() {
   ViewLayout l;
   l.image_size = {1280, 720};
-  l.views.push_back({"front", false, {{430, 0}, {850, 0}, {850, 720}, {430, 720}}});
-  l.views.push_back({"left", true, {{0, 0}, {430, 0}, {430, 720}, {0, 720}}});
-  l.views.push_back({"right", true, {{850, 0}, {1280, 0}, {1280, 720}, {850, 720}}});
+  l.views.push_back({"front", false, {{430, 0}, {850, 0}, {850, 719}, {430, 719}}});
+  l.views.push_back({"left", true, {{0, 0}, {430, 0}, {430, 719}, {0, 719}}});
+  l.views.push_back({"right", true, {{850, 0}, {1279, 0}, {1279, 719}, {850, 719}}});
   return l;
 }
 

@@ -4,8 +4,10 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.h"
+#include "mirrorcap/details/details_settings.h"
 #include "mirrorcap/jobs/details_jobs.h"
 #include "progress.h"
 
@@ -15,6 +17,7 @@ namespace {
 
 void AddRatioCommand(CLI::App& app, Runner& run) {
   auto o = std::make_shared<RatioSessionJobOptions>();
+  auto settings = std::make_shared<std::vector<std::string>>();
   CLI::App* cmd = app.add_subcommand("ratio", "Ratio images (and normal maps) of a tracked session");
   cmd->add_option("--session", o->session, "Session folder (session.json from mirrorcap track, or tracks2d.csv + frames/)")->required();
   cmd->add_option("--out", o->out, "Output folder (ratio/, normal/ are created)")->required();
@@ -31,8 +34,10 @@ void AddRatioCommand(CLI::App& app, Runner& run) {
   cmd->add_flag("--previews", o->job.previews, "Write 16-bit PNG previews");
   cmd->add_flag("--confidence", o->job.confidence_maps, "Write per-frame confidence PNGs");
   cmd->add_flag("--use-interpolated", o->use_interpolated, "Also use interpolated marker positions");
-  cmd->callback([o, &run] {
-    run = [o] {
+  cmd->add_option("--set", *settings, "A detail setting, name=value (repeatable; `mirrorcap settings` lists them)");
+  cmd->callback([o, settings, &run] {
+    run = [o, settings] {
+      for (const std::string& s : *settings) DetailSettings().SetFromText(&o->job, s, "--set");
       JobContext ctx;
       AttachProgress(ctx);
       const RatioSessionJobSummary sum = RunRatioSessionJob(*o, ctx);

@@ -11,6 +11,7 @@
 #include "commands.h"
 #include "mirrorcap/common/errors.h"
 #include "mirrorcap/jobs/track_job.h"
+#include "mirrorcap/tracking/tracker_settings.h"
 #include "progress.h"
 
 namespace mirrorcap::cli {
@@ -40,6 +41,7 @@ void PrintTrackSummary(const TrackJobSummary& sum) {
 void AddTrackCommand(CLI::App& app, Runner& run) {
   auto o = std::make_shared<TrackJobOptions>();
   auto quiet = std::make_shared<bool>(false);
+  auto settings = std::make_shared<std::vector<std::string>>();
   CLI::App* cmd = app.add_subcommand(
       "track", "Detect and track the markers of a take into a session folder");
   cmd->add_option("--input", o->input, "Image folder or video file")->required();
@@ -56,9 +58,12 @@ void AddTrackCommand(CLI::App& app, Runner& run) {
   cmd->add_option("--marker-color", o->marker_color,
                   "Marker colour: red, orange, yellow, green, cyan, blue, purple, magenta, pink, "
                   "or hsv:H1-H2,S1-S2,V1-V2 (deg, %, %)");
+  cmd->add_option("--set", *settings,
+                  "A tracker setting, name=value (repeatable; `mirrorcap settings` lists them)");
   cmd->add_flag("--quiet", *quiet, "No progress bar");
-  cmd->callback([o, quiet, &run] {
-    run = [o, quiet] {
+  cmd->callback([o, quiet, settings, &run] {
+    run = [o, quiet, settings] {
+      for (const std::string& s : *settings) TrackerSettings().SetFromText(&o->tracker, s, "--set");
       JobContext ctx;
       AttachProgress(ctx, *quiet);
       const TrackJobSummary sum = RunTrackJob(*o, ctx);

@@ -4,8 +4,10 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "commands.h"
+#include "mirrorcap/details/details_settings.h"
 #include "mirrorcap/jobs/details_jobs.h"
 #include "progress.h"
 
@@ -15,6 +17,7 @@ namespace {
 
 void AddTransferCommand(CLI::App& app, Runner& run) {
   auto o = std::make_shared<TransferSessionJobOptions>();
+  auto settings = std::make_shared<std::vector<std::string>>();
   CLI::App* cmd = app.add_subcommand("transfer", "Apply a session's ratio images to another face image");
   cmd->add_option("--session", o->session, "Session folder (session.json from mirrorcap track, or tracks2d.csv + frames/)")->required();
   cmd->add_option("--target-image", o->target_image, "Face image B")->required();
@@ -27,8 +30,10 @@ void AddTransferCommand(CLI::App& app, Runner& run) {
   cmd->add_option("--neutral", o->neutral_frame, "Neutral frame index (default: the session's)");
   cmd->add_option("--fps", o->job.fps, "Video frame rate, Hz")->default_val(30.0);
   cmd->add_flag("--plain", o->plain, "The paper's plain RBF warp for the ratios");
-  cmd->callback([o, &run] {
-    run = [o] {
+  cmd->add_option("--set", *settings, "A detail setting, name=value (repeatable; `mirrorcap settings` lists them)");
+  cmd->callback([o, settings, &run] {
+    run = [o, settings] {
+      for (const std::string& s : *settings) DetailSettings().SetFromText(&o->job.ratio, s, "--set");
       JobContext ctx;
       AttachProgress(ctx);
       const TransferSessionJobSummary sum = RunTransferSessionJob(*o, ctx);

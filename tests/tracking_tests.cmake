@@ -33,3 +33,8 @@ if(TARGET mirrorcap)
     LIBS mirrorcap_tracking opencv_core nlohmann_json::nlohmann_json)
   add_dependencies(correct_cli_test mirrorcap)
 endif()
+if(TARGET mirrorcap_details)
+  mirrorcap_add_test(settings_test
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/settings_test.cc
+    LIBS mirrorcap_tracking mirrorcap_details nlohmann_json::nlohmann_json)
+endif()

@@ -9,6 +9,7 @@ add_library(mirrorcap_tracking
   src/association.cc
   src/surface_prior.cc
   src/tracker.cc
+  src/tracker_settings.cc
   src/corrections.cc
   src/session.cc
 )

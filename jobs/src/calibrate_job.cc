@@ -94,7 +94,15 @@ CalibrateJobSummary RunCalibrateJob(const CalibrateJobOptions& o, JobContext& ct
   ctx.BeginStage("write", 1);
   // The plot first: if it fails, no rig.json claims a finished calibration.
   if (!o.plot.empty()) PlotResiduals(sum.result, o.plot.string());
-  WriteJsonAtomic(o.out, sum.result.ToJson());
+  nlohmann::json rig = sum.result.ToJson();
+  // The settings this rig was calibrated with (not read back: a record for people and tools).
+  rig["settings"] = {{"target", o.target},
+                     {"intrinsics", o.intrinsics.empty() ? nlohmann::json(nullptr)
+                                                         : nlohmann::json(o.intrinsics.string())},
+                     {"fix_intrinsics", o.fix_intrinsics},
+                     {"fix_distortion", o.fix_distortion},
+                     {"fix_k3", o.fix_k3}};
+  WriteJsonAtomic(o.out, rig);
   ctx.Advance(1);
   sum.message = sum.result.termination;
   return sum;

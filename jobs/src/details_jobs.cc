@@ -3,6 +3,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/details/details_settings.h"
 #include "mirrorcap/details/session_input.h"
 #include "mirrorcap/details/transfer.h"
 
@@ -45,13 +46,17 @@ RatioSessionJobSummary RunRatioSessionJob(const RatioSessionJobOptions& o, JobCo
   RatioJobOptions job = o.job;
   if (o.plain) UsePlainWarp(&job.details);
   ResolveSessionFrames(s, o.neutral_frame, &job);
-  Require(job.neutral_frame < s.source->FrameCount(), "--neutral",
-          std::to_string(job.neutral_frame) + " is not a frame of " + s.source->Describe());
   ctx.Advance(1);
   ctx.BeginStage("ratio", 0);
   RatioSessionJobSummary sum;
   sum.neutral_frame = job.neutral_frame;
   sum.ratio = RunRatioJob(s.input, job, o.out, ctx.StageCallback());
+  ctx.Info(std::string("RBF kernel ") + RbfKernelName(EffectiveKernel(job.details)) + ", k " +
+           std::to_string(static_cast<int>(job.details.rbf.k_px)) + " px, refine " +
+           (job.details.refine.mode == RefineMode::kFlow ? "flow" : "none") + ", neutral frame " +
+           std::to_string(job.neutral_frame) + ", frames " + std::to_string(job.first_frame) +
+           ".." + (job.last_frame < 0 ? std::string("end") : std::to_string(job.last_frame)));
+
   sum.message = sum.ratio.termination;
   if (!sum.ratio.IsUsable()) {
     sum.termination = ctx.cancelled() ? JobTermination::kCancelled : JobTermination::kFailed;

@@ -8,6 +8,7 @@ add_library(mirrorcap_details
   src/transfer.cc
   src/details_job.cc
   src/session_input.cc
+  src/details_settings.cc
 )
 target_include_directories(mirrorcap_details PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mirrorcap_details

@@ -11,17 +11,6 @@
 
 namespace mirrorcap {
 
-bool AssociationOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (!(epipolar_tol_px > 0)) return fail("epipolar_tol_px must be positive");
-  if (!(near_mm > 0 && far_mm > near_mm)) return fail("need 0 < near_mm < far_mm");
-  if (!(ambiguity_margin_px >= 0)) return fail("ambiguity_margin_px must be >= 0");
-  if (!(surface_tol_mm > 0)) return fail("surface_tol_mm must be positive");
-  return true;
-}
 
 std::vector<Ray3d> PixelRays3d(const Rig& rig, int view, const std::vector<cv::Point2d>& px) {
   std::vector<Ray3d> rays(px.size());

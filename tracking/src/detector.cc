@@ -9,24 +9,6 @@
 
 namespace mirrorcap {
 
-bool DetectorOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  std::string cwhy;
-  if (!color.Check(&cwhy)) return fail("color: " + cwhy);
-  if (!(min_area_px >= 1 && max_area_px > min_area_px))
-    return fail("min_area_px must be >= 1 and below max_area_px");
-  if (!(min_roundness >= 0 && min_roundness <= 1)) return fail("min_roundness must be in [0, 1]");
-  if (!(min_fill >= 0 && min_fill <= 1)) return fail("min_fill must be in [0, 1]");
-  if (!(trusted_roundness >= min_roundness && trusted_roundness <= 1))
-    return fail("trusted_roundness must be in [min_roundness, 1]");
-  if (scan_step_px < 0 || scan_step_px > 4) return fail("scan_step_px must be 0 (auto) .. 4");
-  if (border_margin_px < 0 || border_margin_px > 20) return fail("border_margin_px must be 0..20");
-  if (!(max_background_scatter > 0)) return fail("max_background_scatter must be positive");
-  return true;
-}
 
 MarkerDetector::MarkerDetector(const ViewLayout& layout, const DetectorOptions& options)
     : layout_(layout), options_(options) {

@@ -13,30 +13,6 @@
 
 namespace mirrorcap {
 
-bool TrackerOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  std::string sub;
-  if (!detector.Check(&sub)) return fail("detector: " + sub);
-  if (!association.Check(&sub)) return fail("association: " + sub);
-  if (!(gate_px > 0 && max_gate_px >= gate_px)) return fail("need 0 < gate_px <= max_gate_px");
-  if (!(gate_speed_factor >= 0)) return fail("gate_speed_factor must be >= 0");
-  if (!(jump_px > 0)) return fail("jump_px must be positive");
-  if (!(ambiguity_margin_px >= 0)) return fail("ambiguity_margin_px must be >= 0");
-  if (max_predicted_frames < 0) return fail("max_predicted_frames must be >= 0");
-  if (flow_window_px < 5 || flow_levels < 0 || flow_levels > 6)
-    return fail("flow_window_px must be >= 5 and flow_levels in 0..6");
-  if (!(reacquire_px >= 0 && reacquire_rig_px >= 0)) return fail("reacquire radii must be >= 0");
-  if (!(consistency_tol_px > 0)) return fail("consistency_tol_px must be positive");
-  if (!(max_lost_fraction > 0 && max_lost_fraction <= 1))
-    return fail("max_lost_fraction must be in (0, 1]");
-  if (!(sudden_fraction > 0)) return fail("sudden_fraction must be positive");
-  if (sudden_min_tracks < 1) return fail("sudden_min_tracks must be >= 1");
-  if (!(entering_depth_tol_mm > 0)) return fail("entering_depth_tol_mm must be positive");
-  return true;
-}
 
 const char* TerminationName(TrackRunSummary::Termination t) {
   switch (t) {

@@ -1,5 +1,7 @@
 #include "mirrorcap/details/details_job.h"
 
+#include "mirrorcap/details/details_settings.h"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -266,7 +268,11 @@ RatioJobSummary RunRatioJob(const DetailsInput& input, const RatioJobOptions& op
                       {"mean_dropped_fraction", s.mean_dropped_fraction},
                       {"mean_refine_rms_px", s.mean_refine_rms_px},
                       {"k_px", options.details.rbf.k_px},
-                      {"refine", options.details.refine.mode == RefineMode::kFlow ? "flow" : "none"}};
+                      {"kernel", RbfKernelName(EffectiveKernel(options.details))},
+                      {"first_frame", seq.first()},
+                      {"last_frame", seq.last()},
+                      {"refine", options.details.refine.mode == RefineMode::kFlow ? "flow" : "none"},
+                      {"settings", DetailSettings().ToJson(options)}};
   WriteJsonAtomic(out_dir / "details_summary.json", j);
   return s;
 }

@@ -9,17 +9,6 @@
 
 namespace mirrorcap {
 
-bool NormalMapOptions::Check(std::string* why) const {
-  if (!(strength > 0) || !std::isfinite(strength)) {
-    if (why) *why = "normal strength must be a positive number";
-    return false;
-  }
-  if (!(presmooth_sigma_px >= 0 && presmooth_sigma_px <= 20)) {
-    if (why) *why = "normal presmooth_sigma_px must be in [0, 20]";
-    return false;
-  }
-  return true;
-}
 
 namespace {
 

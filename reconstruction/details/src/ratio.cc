@@ -17,11 +17,6 @@ namespace mirrorcap {
 
 namespace {
 
-bool Fail(std::string* why, const std::string& m) {
-  if (why) *why = m;
-  return false;
-}
-
 void ToFloatLevels(const cv::Mat& image, cv::Mat& out) {
   // 8-bit levels whatever the stored depth, so thresholds mean the same on 16-bit takes.
   const double scale = image.depth() == CV_16U ? 1.0 / 257.0 : image.depth() == CV_8U ? 1.0 : 255.0;
@@ -44,37 +39,8 @@ cv::Mat BilinearSample(const cv::Mat& img, double x, double y) {
 
 }  // namespace
 
-bool RatioOptions::Check(std::string* why) const {
-  if (!(dark_level >= 0)) return Fail(why, "dark_level must be >= 0");
-  if (!(marker_radius_px >= 0 && marker_radius_px <= 100)) return Fail(why, "marker_radius_px must be in [0, 100]");
-  if (!(marker_margin_px >= 0)) return Fail(why, "marker_margin_px must be >= 0");
-  if (!std::isfinite(mask_margin_px) || mask_margin_px < -1) return Fail(why, "mask_margin_px must be >= 0 (or -1 for automatic)");
-  if (!(smooth_sigma_px >= 0 && smooth_sigma_px <= 50)) return Fail(why, "smooth_sigma_px must be in [0, 50]");
-  if (!(max_ratio > 1)) return Fail(why, "max_ratio must be > 1");
-  return true;
-}
 
-bool RefineOptions::Check(std::string* why) const {
-  if (!(highpass_sigma_px > 0)) return Fail(why, "refine.highpass_sigma_px must be > 0");
-  if (!(smooth_sigma_px > 0)) return Fail(why, "refine.smooth_sigma_px must be > 0");
-  if (!(max_residual_px > 0)) return Fail(why, "refine.max_residual_px must be > 0");
-  if (!(base_uncertainty_px >= 0)) return Fail(why, "refine.base_uncertainty_px must be >= 0");
-  if (!(max_false_ratio > 0)) return Fail(why, "refine.max_false_ratio must be > 0");
-  if (!(fill_sigma_px > 0)) return Fail(why, "refine.fill_sigma_px must be > 0");
-  if (!(residual_sigma_px > 0)) return Fail(why, "refine.residual_sigma_px must be > 0");
-  if (!(residual_highpass_px > 0)) return Fail(why, "refine.residual_highpass_px must be > 0");
-  if (!(edge_floor > 0)) return Fail(why, "refine.edge_floor must be > 0");
-  if (!(prior_weight >= 0)) return Fail(why, "refine.prior_weight must be >= 0");
-  if (!(robust_px > 0)) return Fail(why, "refine.robust_px must be > 0");
-  if (!(evidence_sigma_px >= 0)) return Fail(why, "refine.evidence_sigma_px must be >= 0");
-  if (!(evidence_noise > 0)) return Fail(why, "refine.evidence_noise must be > 0");
-  if (flow_scale != 1 && flow_scale != 2) return Fail(why, "refine.flow_scale must be 1 or 2");
-  return true;
-}
 
-bool DetailOptions::Check(std::string* why) const {
-  return rbf.Check(why) && ratio.Check(why) && refine.Check(why);
-}
 
 cv::Mat FaceMask(cv::Size size, const std::vector<cv::Point2d>& markers, double margin_px,
                  const std::vector<cv::Point2d>& polygon, const cv::Mat& view_mask) {

@@ -132,18 +132,6 @@ double PhiD(RbfKernel kernel, double t) {
 
 }  // namespace
 
-bool RbfOptions::Check(std::string* why) const {
-  auto fail = [&](const char* m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (!(k_px >= 0.5) || !std::isfinite(k_px)) return fail("k_px must be a number of pixels >= 0.5");
-  if (!(min_separation_px >= 0)) return fail("min_separation_px must be >= 0");
-  if (!(max_condition > 1)) return fail("max_condition must be > 1");
-  if (grid_step_px < 1 || grid_step_px > 64) return fail("grid_step_px must be in [1, 64]");
-  if (kernel != RbfKernel::kExp && kernel != RbfKernel::kMatern32) return fail("unknown RBF kernel");
-  return true;
-}
 
 // The saddle-point system [Phi P; P^T 0] [c; a] = [u; 0] is solved through its Schur complement:
 // Phi (the kernel matrix, exponential or Matern 3/2) is strictly positive definite for distinct centres, so a

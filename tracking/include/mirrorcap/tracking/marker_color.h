@@ -17,7 +17,9 @@
 namespace mirrorcap {
 
 struct HsvRange {
-  double h_lo_deg = 85, h_hi_deg = 165;  // hue range, deg; lo > hi wraps through 0
+  // The defaults are the "green" preset (kDefaultMarkerColor), so that a default-built
+  // detector and `--marker-color green` look for the same dots.
+  double h_lo_deg = 80, h_hi_deg = 160;  // hue range, deg; lo > hi wraps through 0
   double s_lo_pct = 30, s_hi_pct = 100;  // saturation range, percent
   double v_lo_pct = 10, v_hi_pct = 100;  // value (max of R, G, B) range, percent
 
