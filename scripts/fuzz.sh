@@ -25,11 +25,11 @@ command -v clang++ >/dev/null || { echo "fuzz: clang++ missing (scripts/setup.sh
 ls /usr/lib/llvm-*/lib/clang/*/lib/linux/libclang_rt.fuzzer-x86_64.a >/dev/null 2>&1 ||
   { echo "fuzz: libFuzzer missing (libfuzzer-14-dev; scripts/setup.sh)"; exit 2; }
 
-if [ ! -f "$B/build.ninja" ]; then
-  locked cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DMIRRORCAP_BUILD_FUZZ=ON \
-    -DMIRRORCAP_BUILD_TESTS=OFF -DMIRRORCAP_BUILD_BENCH=OFF -DMIRRORCAP_BUILD_LIVE=OFF >/dev/null
-fi
+# Only the parsers' libraries: no tests, benchmarks, live capture or GUI.
+locked cmake -S "$ROOT" -B "$B" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ -DMIRRORCAP_BUILD_FUZZ=ON \
+  -DMIRRORCAP_BUILD_TESTS=OFF -DMIRRORCAP_BUILD_BENCH=OFF -DMIRRORCAP_BUILD_LIVE=OFF \
+  -DMIRRORCAP_BUILD_GUI=OFF --no-warn-unused-cli >/dev/null
 locked cmake --build "$B" -j"$JOBS" --target "${TARGETS[@]}"
 
 # Seed corpus: the fixtures' JSON and frames, and fuzz/seeds.
