@@ -82,6 +82,26 @@ const Session* FixtureSession() {
     out->trajectories = TruthTrajectories(out->truth, true);
     WriteTrajectoriesCsv(out->dir / "trajectories.csv", out->trajectories);
     fs::copy_file(kFace / "rig_truth.json", out->dir / "rig.json");
+    // Frames, layout and front-view 2D tracks too, for the ratio job `animate` runs without
+    // --normals (tracks2d.csv contract, docs/tracking.md).
+    fs::copy_file(kFace / "layout.json", out->dir / "layout.json");
+    fs::create_directories(out->dir / "frames");
+    std::string csv = "frame,view,marker,u_px,v_px,status\n";
+    for (size_t f = 0; f < out->truth["frames"].size(); ++f) {
+      const auto& fr = out->truth["frames"][f];
+      fs::copy_file(kFace / fr["image"].get<std::string>(), out->dir / "frames" / fr["image"].get<std::string>());
+      std::map<std::string, std::string> rows;
+      for (const auto& mk : fr["markers"]) {
+        const auto& v = mk["views"]["front"];
+        if (v["visibility"] != "visible") continue;
+        char line[160];
+        std::snprintf(line, sizeof line, "%zu,front,%s,%.4f,%.4f,tracked\n", f, mk["label"].get<std::string>().c_str(),
+                      v["px"][0].get<double>(), v["px"][1].get<double>());
+        rows[mk["label"].get<std::string>()] = line;
+      }
+      for (const auto& [label, line] : rows) csv += line;
+    }
+    WriteText(out->dir / "tracks2d.csv", csv);
     out->normals = out->dir / "ratio_out";
     fs::create_directories(out->normals / "normal");
     const cv::Mat mask = cv::imread((kFace / "face_mask.png").string(), cv::IMREAD_GRAYSCALE);
@@ -657,6 +677,29 @@ TEST(AnimationCli, AnimateWritesRendersAndAValidGlbWithAMorphTargetPerFrame) {
   const std::string report = Validate(out / "face.glb", &errors);
   if (report.empty()) GTEST_SKIP() << "node is not installed: the glTF validator was not run";
   EXPECT_EQ(errors, 0) << report;
+}
+
+TEST(AnimationCli, ComputesTheNormalMapsWhenNotGiven) {
+  const Session* s = FixtureSession();
+  NEED_FIXTURE(s);
+  const fs::path out = s->dir / "cli_ratio_out";
+  const auto r = test_util::RunMirrorcap("animate --session " + s->dir.string() + " --out " + out.string() +
+                                             " --every 6 --size 240x160 --texture-size 256",
+                                         s->dir);
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("normal maps computed by the ratio job"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("map found automatically"), std::string::npos) << r.out;
+  for (const char* f : {"details/normal/normal_00000.png", "details/normal/normal_00006.png",
+                        "details/normal/normal_00011.png", "render/detail_00011.png", "face.glb",
+                        "marker_map.json", "animate_summary.json"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  // The computed relief reaches the render: frame 11's renders differ, frame 0's do not.
+  const cv::Mat d11 = cv::imread((out / "render/detail_00011.png").string());
+  const cv::Mat p11 = cv::imread((out / "render/plain_00011.png").string());
+  const cv::Mat d0 = cv::imread((out / "render/detail_00000.png").string());
+  const cv::Mat p0 = cv::imread((out / "render/plain_00000.png").string());
+  EXPECT_GT(cv::norm(d11, p11, cv::NORM_INF), 20);
+  EXPECT_LE(cv::norm(d0, p0, cv::NORM_INF), 2);
 }
 
 TEST(AnimationCli, BadInputGetsOneLineExitTwoAndNoOutput) {
