@@ -22,7 +22,7 @@ namespace {
 constexpr int kStatusCount = static_cast<int>(TrackStatus::kPartial) + 1;
 const QColor kPaneBackground(24, 25, 28);
 const QColor kAccent(61, 143, 214);
-constexpr double kPickRadius = 10;  // widget px
+constexpr double kPickRadius = 8;  // widget px: a click this close to a marker picks it
 
 QString Q(const std::string& s) { return QString::fromStdString(s); }
 

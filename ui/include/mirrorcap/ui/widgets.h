@@ -47,7 +47,7 @@ class ViewPane : public QWidget {
   QTransform ImageToWidget() const;
   QPointF ToWidget(cv::Point2d image_px) const;
   QPointF ToImage(QPointF widget) const;
-  // The marker drawn nearest `widget` (within 10 px), or "".
+  // The marker drawn nearest `widget` (within 8 px), or "".
   std::string MarkerAt(QPointF widget) const;
 
   QSize sizeHint() const override { return {420, 560}; }
