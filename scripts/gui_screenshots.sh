@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Screenshots of the operator application (docs/gui.md) in each state, under Xvfb, at
+# 1920x1080 and 1366x768, into a folder (default build/gui_screenshots; not committed).
+#   bash scripts/gui_screenshots.sh [out-dir]
+# Needs build/mirrorcap and build/mirrorcap-gui (cmake --build build --target mirrorcap-gui)
+# and xvfb-run (scripts/setup.sh installs xvfb). The window grabs itself (QWidget::grab).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+build=${BUILD_DIR:-$root/build}
+out=${1:-$build/gui_screenshots}
+mkdir -p "$out"
+face=$root/fixtures/data/face
+base=$out/.session-base
+rm -rf "$base"
+"$build/mirrorcap" track --input "$face" --layout "$face/layout.json" --rig "$face/rig_truth.json" \
+  --session "$base" --quiet >/dev/null
+export XDG_CONFIG_HOME=$out/.config XDG_DATA_HOME=$out/.data XDG_RUNTIME_DIR=$out/.runtime
+mkdir -p "$XDG_RUNTIME_DIR" && chmod 700 "$XDG_RUNTIME_DIR"
+
+# state name, then mirrorcap-gui options ("-" for no session: the start page)
+states=(
+  "start|-"
+  "open|"
+  "selected-epipolar|--select M05"
+  "flagged-frame|--do next_flagged,next_flagged,next_flagged --select M09 --do view_2"
+  "unmirrored|--unmirror --select M05"
+  "edits-history|--do next_marker,nudge_right,nudge_right,fine_down,next_frame,next_marker,occlude,undo"
+  "help-overlay|--do help"
+  "retrack-running|--retrack-delay-ms 400 --do next_marker,retrack_forward"
+)
+for size in 1920x1080 1366x768; do
+  for entry in "${states[@]}"; do
+    name=${entry%%|*}
+    opts=${entry#*|}
+    session=$out/take01
+    rm -rf "$session"
+    cp -r "$base" "$session"
+    args=("$session")
+    if [ "$opts" = "-" ]; then args=(); opts=""; fi
+    # shellcheck disable=SC2086  # the options are words
+    xvfb-run -a -s "-screen 0 ${size}x24" "$build/mirrorcap-gui" "${args[@]}" $opts \
+      --size "$size" --screenshot "$out/${name}_${size}.png" 2>/dev/null | grep -v '^$' || true
+  done
+done
+rm -rf "$out/take01" "$base"
+echo "screenshots in $out"
