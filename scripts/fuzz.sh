@@ -6,7 +6,8 @@
 #
 #   scripts/fuzz.sh [seconds per target, default 60] [target ...]
 #
-# Findings land in build-fuzz/artifacts/<target>/ (crash-*, leak-*, timeout-*); the last
+# Findings land in build-fuzz/artifacts/<target>/ (crash-*, leak-*, timeout-*; replaced by the
+# next run of that target: turn each into a regression test first); the last
 # lines print time and executions per target. Environment: JOBS (default 2), and LOCK, a file
 # every build and run takes with flock (default /tmp/mirrorcap-build.lock; LOCK= for none).
 set -euo pipefail
@@ -65,6 +66,7 @@ mkdir -p "$B/corpus" "$B/artifacts"
 SUMMARY=()
 status=0
 for t in "${TARGETS[@]}"; do
+  rm -rf "$B/artifacts/$t"  # this run's findings only (the corpus keeps growing)
   mkdir -p "$B/corpus/$t" "$B/artifacts/$t"
   log=$B/artifacts/$t/run.log
   echo "fuzz: $t for ${SECONDS_PER_TARGET}s"

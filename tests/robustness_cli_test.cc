@@ -386,5 +386,41 @@ TEST(RobustnessCli, CalibrateNeverWritesAPlaneFromZeroFrames) {
   }
 }
 
+TEST(RobustnessCli, FailingTransferToAFolderLeavesNoFrames) {
+  const fs::path s = RatioSession("transfer_leftovers", 4);
+  std::string points = "{\"points\": {";
+  for (int m = 0; m < 20; ++m) {
+    const cv::Point2d p = MarkerAt(m, 0);
+    points += (m ? ", " : "") + std::string("\"M") + std::to_string(10 + m) + "\": [" +
+              std::to_string(0.9 * p.x + 8) + ", " + std::to_string(0.95 * p.y + 4) + "]";
+  }
+  Write(s / "points.json", points + "}}");
+  cv::imwrite((s / "b.png").string(), cv::Mat(150, 200, CV_8UC3, cv::Scalar(90, 120, 170)));
+  const fs::path bad = s / "frames" / "frame_0002.png";
+  const std::string png = test_util::ReadFile(bad);
+  Write(bad, png.substr(0, png.size() / 3));
+  const fs::path out = s / "transfer";
+  const CliRun r = Cli("transfer --session " + s.string() + " --target-image " + (s / "b.png").string() +
+                       " --target-points " + (s / "points.json").string() + " --every 1 --out " + out.string());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("frame_0002.png"), std::string::npos) << r.err;
+  EXPECT_EQ(FileCount(out), 0) << "a failing transfer left frames";
+}
+
+// --- fuzz findings (scripts/fuzz.sh), each through the CLI ----------------------------------
+
+// fuzz_target_spec: a board dimension beyond int made std::stoi throw out_of_range (exit 1).
+TEST(RobustnessCli, FuzzTargetSpecWithHugeCountIsAnInputError) {
+  const fs::path dir = Fresh("fuzz_target_spec");
+  for (const std::string spec : {"charuco:" + std::string(38, '3') + "7x5:30:4:4_500",
+                                 "chessboard:9x6:" + std::string(400, '9'),
+                                 "chessboard:9x" + std::string(100000, '6') + ":20"}) {
+    const CliRun r = Cli("calibrate --input " + kCalib + " --target " + spec + " --out " +
+                         (dir / "rig.json").string());
+    ExpectOneLineError(r, {"--target"});
+    EXPECT_FALSE(fs::exists(dir / "rig.json"));
+  }
+}
+
 }  // namespace
 }  // namespace mirrorcap

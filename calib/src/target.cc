@@ -1,5 +1,7 @@
 #include "mirrorcap/calib/target.h"
 
+#include <cmath>
+#include <cstdlib>
 #include <regex>
 
 #include "mirrorcap/common/errors.h"
@@ -49,25 +51,45 @@ std::string TargetSpec::ToString() const {
          ":" + num(marker_mm) + ":" + dictionary;
 }
 
+namespace {
+constexpr int kMaxTargetCount = 200;        // squares or inner corners per side
+constexpr double kMaxTargetSizeMm = 10000;  // square or marker size
+}  // namespace
+
 TargetSpec ParseTargetSpec(const std::string& text) {
   static const std::regex kChess(R"(^chessboard:(\d+)x(\d+):([0-9]*\.?[0-9]+)$)");
   static const std::regex kCharuco(
       R"(^charuco:(\d+)x(\d+):([0-9]*\.?[0-9]+):([0-9]*\.?[0-9]+):([A-Za-z0-9_]+)$)");
   const std::string ctx = "--target " + QuoteInput(text);
+  // Short specs only: std::regex recurses per character, and no board needs more.
+  Require(text.size() <= 128, ctx, "longer than 128 characters");
+  // Counts and sizes as numbers within bounds (std::stoi/stod would throw out_of_range).
+  auto count = [&](const std::string& digits) {
+    Require(digits.size() <= 4 && std::stoi(digits) <= kMaxTargetCount, ctx,
+            "board dimensions above " + std::to_string(kMaxTargetCount) + " are not a board");
+    return std::stoi(digits);
+  };
+  auto size_mm = [&](const std::string& number) {
+    const double v = std::strtod(number.c_str(), nullptr);
+    Require(std::isfinite(v) && v <= kMaxTargetSizeMm, ctx,
+            "a square or marker size above " + std::to_string(static_cast<int>(kMaxTargetSizeMm)) +
+                " mm is not a board");
+    return v;
+  };
   std::smatch m;
   TargetSpec spec;
   if (std::regex_match(text, m, kChess)) {
     spec.kind = TargetSpec::Kind::kChessboard;
-    spec.cols = std::stoi(m[1]);
-    spec.rows = std::stoi(m[2]);
-    spec.square_mm = std::stod(m[3]);
+    spec.cols = count(m[1]);
+    spec.rows = count(m[2]);
+    spec.square_mm = size_mm(m[3]);
     Require(spec.cols >= 3 && spec.rows >= 3, ctx, "a chessboard needs at least 3x3 inner corners");
   } else if (std::regex_match(text, m, kCharuco)) {
     spec.kind = TargetSpec::Kind::kCharuco;
-    spec.cols = std::stoi(m[1]);
-    spec.rows = std::stoi(m[2]);
-    spec.square_mm = std::stod(m[3]);
-    spec.marker_mm = std::stod(m[4]);
+    spec.cols = count(m[1]);
+    spec.rows = count(m[2]);
+    spec.square_mm = size_mm(m[3]);
+    spec.marker_mm = size_mm(m[4]);
     spec.dictionary = m[5];
     Require(spec.cols >= 3 && spec.rows >= 3, ctx, "a ChArUco board needs at least 3x3 squares");
     Require(spec.marker_mm > 0 && spec.marker_mm < spec.square_mm, ctx,

@@ -343,10 +343,12 @@ TransferJobSummary RunTransferJob(const DetailsInput& input, const cv::Mat& targ
       writer.release();
     });
   } else {
-    MakeDir(out);
+    // As for ratio: staged, moved in at the end; a failing frame leaves no earlier frames.
+    StagingDir staging(out);
     finished = run([&](int f, const cv::Mat& img) {
-      WriteImage(out / Indexed("transfer_%05d.png", f), img);
+      WriteImage(staging.path() / Indexed("transfer_%05d.png", f), img);
     });
+    staging.Commit();
   }
   s.ok = finished;
   s.termination = finished ? "completed" : "cancelled";
