@@ -74,9 +74,30 @@ void MoveAndSave(benchmark::State& state, SessionSaveMode mode) {
     ++i;
   }
   state.counters["observations"] = static_cast<double>(session->model().tracks().size());
-  state.PauseTiming();
-  session.reset();  // folds the journal in; not part of an edit's cost
-  state.ResumeTiming();
+  session.reset();  // after the timed loop: folds the journal in; not part of an edit's cost
+}
+
+// Where the journal save's time goes: the copy-on-write snapshot handed to the background
+// writer (one pointer per frame), and an fdatasync'd append of one line on this disk.
+void BM_TracksSnapshot(benchmark::State& state) {
+  const SessionData d = LoadSession(BigSession());
+  for (auto _ : state) {
+    Tracks2D copy = d.tracks;
+    benchmark::DoNotOptimize(copy);
+  }
+}
+
+void BM_SyncedAppend(benchmark::State& state) {
+  const fs::path p = BigSession() / "append_probe";
+  FILE* f = std::fopen(p.c_str(), "a");
+  const std::string line(200, 'x');
+  for (auto _ : state) {
+    std::fwrite(line.data(), 1, line.size(), f);
+    std::fflush(f);
+    ::fdatasync(::fileno(f));
+  }
+  std::fclose(f);
+  fs::remove(p);
 }
 
 void BM_MoveEditJournal(benchmark::State& state) { MoveAndSave(state, SessionSaveMode::kJournal); }
@@ -84,6 +105,8 @@ void BM_MoveEditRewrite(benchmark::State& state) { MoveAndSave(state, SessionSav
 
 }  // namespace
 
+BENCHMARK(BM_TracksSnapshot)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_SyncedAppend)->Unit(benchmark::kMillisecond)->Iterations(200);
 BENCHMARK(BM_MoveEditJournal)->Unit(benchmark::kMillisecond)->Iterations(200);
 BENCHMARK(BM_MoveEditRewrite)->Unit(benchmark::kMillisecond)->Iterations(3);
 

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "mirrorcap/common/atomic_file.h"
+#include "mirrorcap/capture/frame_source.h"
 #include "mirrorcap/common/errors.h"
 #include "mirrorcap/jobs/calibrate_job.h"
 #include "mirrorcap/jobs/details_jobs.h"
@@ -335,6 +336,71 @@ TEST(ProcessJob, NeutralFrameOtherThanZeroStartsTrackingAndRatiosThere) {
   EXPECT_TRUE(!fs::exists(dir / "out2") || fs::is_empty(dir / "out2"));
 }
 
+TEST(RatioJob, ProgressCancelAndFailureThroughTheJobApi) {
+  const fs::path dir = test_util::ScratchDir("jobs_ratio");
+  {
+    JobContext ctx;
+    TrackJobOptions t = FaceTrack(dir / "s");
+    t.from_frame = 2;  // the ratio images start where the session does
+    RunTrackJob(t, ctx);
+  }
+  RatioSessionJobOptions o;
+  o.session = dir / "s";
+  o.out = dir / "out";
+  o.job.every = 3;
+  o.plain = true;
+  JobContext ctx;
+  int ratio_total = 0, ratio_done = 0;
+  ctx.OnProgress([&](const JobProgress& p) {
+    if (p.stage == "ratio") {
+      ratio_total = p.total;
+      ratio_done = p.done;
+    }
+  });
+  const RatioSessionJobSummary sum = RunRatioSessionJob(o, ctx);
+  EXPECT_EQ(sum.termination, JobTermination::kCompleted) << sum.message;
+  EXPECT_EQ(sum.neutral_frame, 2);
+  EXPECT_EQ(ratio_total, 10);  // frames 2..11
+  EXPECT_EQ(ratio_done, 10);
+  EXPECT_FALSE(fs::exists(dir / "out" / "ratio" / "ratio_00001.exr"));
+  EXPECT_TRUE(fs::exists(dir / "out" / "ratio" / "ratio_00002.exr"));
+  const nlohmann::json summary = ReadJsonFile(dir / "out" / "details_summary.json");
+  EXPECT_EQ(summary["kernel"], "exp");  // --plain: the paper's kernel, named
+  EXPECT_EQ(summary["settings"]["refine"]["mode"], "none");
+  EXPECT_EQ(summary["neutral_frame"], 2);
+
+  JobContext cancel;
+  cancel.OnProgress([&](const JobProgress& p) {
+    if (p.stage == "ratio" && p.done >= 3) cancel.Cancel();
+  });
+  o.out = dir / "out_cancelled";
+  const RatioSessionJobSummary part = RunRatioSessionJob(o, cancel);
+  EXPECT_EQ(part.termination, JobTermination::kCancelled) << part.message;
+  EXPECT_FALSE(part.IsUsable());
+  EXPECT_LT(part.ratio.frames_written, 10);
+
+  o.session = dir / "no_such_session";
+  JobContext fail;
+  EXPECT_THROW(RunRatioSessionJob(o, fail), InputError);
+}
+
+TEST(TransferJob, FailsOnAMissingTargetBeforeWriting) {
+  const fs::path dir = test_util::ScratchDir("jobs_transfer");
+  {
+    JobContext ctx;
+    RunTrackJob(FaceTrack(dir / "s"), ctx);
+  }
+  TransferSessionJobOptions o;
+  o.session = dir / "s";
+  o.target_image = dir / "missing.png";
+  o.target_points = dir / "missing.json";
+  o.out = dir / "out";
+  JobContext ctx;
+  EXPECT_THROW(RunTransferSessionJob(o, ctx), InputError);
+  EXPECT_FALSE(fs::exists(dir / "out"));
+  EXPECT_EQ(ctx.Snapshot().stage, "load");
+}
+
 TEST(CalibrateJob, WritesNoRigWhenThePlotFails) {
   const fs::path dir = test_util::ScratchDir("jobs_calibrate");
   CalibrateJobOptions o;
@@ -356,6 +422,28 @@ TEST(CalibrateJob, WritesNoRigWhenThePlotFails) {
   EXPECT_TRUE(fs::exists(dir / "plot.png"));
   EXPECT_TRUE(stages.count("open") && stages.count("write")) << stages.size();
   EXPECT_GT(stages.size(), 3u);  // the detection and calibration stages in between
+}
+
+TEST(CalibrateJob, APhotoSetWithAGapInItsNumberingIsCalibratedATakeIsNot) {
+  const fs::path dir = test_util::ScratchDir("jobs_calibrate_gap");
+  fs::copy(kData / "calib", dir / "boards", fs::copy_options::recursive);
+  fs::path removed;
+  for (const auto& e : fs::directory_iterator(dir / "boards"))
+    if (e.path().filename().string().find("0005") != std::string::npos) removed = e.path();
+  ASSERT_FALSE(removed.empty());
+  fs::remove(removed);
+  // As a take, a gap is a dropped frame.
+  EXPECT_THROW(OpenReplay(dir / "boards"), InputError);
+  CalibrateJobOptions o;
+  o.input = dir / "boards";
+  o.layout = kData / "calib" / "layout.json";
+  o.target = "chessboard:9x6:15";
+  o.out = dir / "rig.json";
+  JobContext ctx;
+  const CalibrateJobSummary sum = RunCalibrateJob(o, ctx);
+  EXPECT_TRUE(sum.IsUsable()) << sum.message;
+  EXPECT_EQ(sum.frames_read, 11);
+  EXPECT_LT(sum.result.rms_px.at("all"), 0.2);
 }
 
 TEST(ReviewList, FlaggedObservationsInFrameOrderWithReasons) {

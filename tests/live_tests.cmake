@@ -15,9 +15,10 @@ if(TARGET mirrorcap_live)
     ${CMAKE_CURRENT_SOURCE_DIR}/live_v4l2_test.cc
     ${CMAKE_CURRENT_SOURCE_DIR}/live_record_test.cc
     ${CMAKE_CURRENT_SOURCE_DIR}/live_libcamera_test.cc
-    ${CMAKE_CURRENT_SOURCE_DIR}/live_cli_test.cc)
+    ${CMAKE_CURRENT_SOURCE_DIR}/live_cli_test.cc
+    ${CMAKE_CURRENT_SOURCE_DIR}/live_jobs_test.cc)
   target_include_directories(live_test PRIVATE ${PROJECT_SOURCE_DIR}/capture/live/src)
-  target_link_libraries(live_test PRIVATE mirrorcap_live mirrorcap_capture PkgConfig::LIVE_TEST_DEPS
+  target_link_libraries(live_test PRIVATE mirrorcap_jobs mirrorcap_live mirrorcap_capture PkgConfig::LIVE_TEST_DEPS
     opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json
     GTest::gtest ${CMAKE_DL_LIBS})
   target_compile_definitions(live_test PRIVATE

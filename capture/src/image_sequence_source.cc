@@ -64,7 +64,9 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
   for (size_t i = 1; i < frames.size(); ++i) {
     Require(frames[i].number != frames[i - 1].number, frames[i].path.string(),
             "frame number " + std::to_string(frames[i].number) + " appears twice");
-    Require(frames[i].number == frames[i - 1].number + 1, folder.string(),
+    if (frames[i].number != frames[i - 1].number + 1) has_gaps_ = true;
+    Require(options.allow_numbering_gaps || frames[i].number == frames[i - 1].number + 1,
+            folder.string(),
             "frame " + std::to_string(frames[i - 1].number + 1) + " is missing (sequence jumps from " +
                 frames[i - 1].path.filename().string() + " to " +
                 frames[i].path.filename().string() + ")");
@@ -81,7 +83,11 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
 
 std::string ImageSequenceSource::Describe() const {
   std::string d = folder_.string() + " (" + std::to_string(files_.size()) + " images";
-  if (first_number_ != 0) {
+  if (has_gaps_) {
+    d += ", " + files_.front().filename().string() + " .. " + files_.back().filename().string() +
+         " with gaps in the numbering, as frames 0.." + std::to_string(files_.size() - 1) +
+         " in number order";
+  } else if (first_number_ != 0) {
     d += ", " + files_.front().filename().string() + " .. " + files_.back().filename().string() +
          " as frames 0.." + std::to_string(files_.size() - 1) + ": frame index = file number - " +
          std::to_string(first_number_);

@@ -24,6 +24,7 @@ class ImageSequenceSource : public FrameSource {
   std::filesystem::path folder_;
   std::vector<std::filesystem::path> files_;
   long long first_number_ = 0;  // file number of frame 0
+  bool has_gaps_ = false;        // numbering with gaps (allowed only for a set of photos)
   double fps_;
   cv::Size size_;
   int depth_ = -1;

@@ -46,7 +46,10 @@ CalibrateJobSummary RunCalibrateJob(const CalibrateJobOptions& o, JobContext& ct
   ctx.BeginStage("open", 1);
   CalibrationOptions options;
   options.target = ParseTargetSpec(o.target);
-  auto source = OpenReplay(o.input);
+  // Board photos are a set, not a take: a gap in their numbering drops nothing.
+  ReplayOptions replay;
+  replay.allow_numbering_gaps = true;
+  auto source = OpenReplay(o.input, replay);
   if (!o.intrinsics.empty()) {
     const Rig cam = LoadIntrinsicsRig(o.intrinsics);
     // A camera model from another image size does not describe these frames.

@@ -15,9 +15,13 @@
 //   FAKE_V4L2_SKIP_SEQ  sequence numbers the "sensor" loses (comma list): a missed frame
 //   FAKE_V4L2_VANISH_AFTER  the device disappears (ENODEV) after this many frames
 //   FAKE_V4L2_NO_AUTO   when set, no automatic exposure/gain/white-balance controls
+//   FAKE_V4L2_DROP_WHEN_STARVED  1: a frame due when no buffer is queued is dropped (a real
+//                       driver); default 0: it waits for a buffer, so results do not depend
+//                       on the test machine keeping up with the wall clock
 // Frames are produced on the device's own clock (one per period after STREAMON) into queued
-// buffers; a frame that finds no queued buffer is lost and its sequence number skipped, as
-// in a real driver. Automatic exposure and gain drift over time while enabled and scale the
+// buffers; a frame that finds no queued buffer waits for one (or, with
+// FAKE_V4L2_DROP_WHEN_STARVED=1, is lost and its sequence number skipped, as in a real
+// driver). Automatic exposure and gain drift over time while enabled and scale the
 // luma of the raw formats, so an exposure lock shows in the pixels.
 
 #include <dlfcn.h>
@@ -130,6 +134,7 @@ struct Device {
   int64_t t0 = 0;
   uint32_t next_seq = 0;
   int64_t produced = 0;
+  bool drop_when_starved = false;  // FAKE_V4L2_DROP_WHEN_STARVED
   std::vector<std::vector<uint8_t>> rendered;  // pattern frames in the current format
   std::vector<Control> controls;               // sorted by id
   int64_t open_ns = 0;
@@ -207,6 +212,7 @@ std::shared_ptr<Device> MakeDevice() {
   for (const std::string& s : Split(Env("FAKE_V4L2_SKIP_SEQ", ""), ','))
     d->skip.insert(static_cast<uint32_t>(std::atoll(s.c_str())));
   d->vanish_after = std::atoll(Env("FAKE_V4L2_VANISH_AFTER", "-1").c_str());
+  d->drop_when_starved = Env("FAKE_V4L2_DROP_WHEN_STARVED", "0") == "1";
   d->open_ns = NowNs();
   AddControl(*d, V4L2_CID_BRIGHTNESS, V4L2_CTRL_TYPE_INTEGER, "Brightness", 0, 255, 1, 128);
   if (Env("FAKE_V4L2_NO_AUTO", "").empty()) {
@@ -397,6 +403,12 @@ int64_t Period(const Device& d) { return 1000000000LL / std::max(1, d.fps); }
 void Advance(Device& d, int64_t now) {
   if (!d.streaming || d.vanished) return;
   while (d.t0 + static_cast<int64_t>(d.next_seq + 1) * Period(d) <= now) {
+    // By default a frame due while every buffer is dequeued waits for one (the device clock
+    // is virtual: timestamps stay seq x period), so a test machine under load never loses a
+    // frame the test did not ask to lose. FAKE_V4L2_DROP_WHEN_STARVED=1: drop it, as a driver.
+    if (d.queued.empty() && !d.drop_when_starved && !d.skip.count(d.next_seq) &&
+        !(d.vanish_after >= 0 && d.produced >= d.vanish_after))
+      break;
     const uint32_t seq = d.next_seq++;
     const int64_t t = d.t0 + static_cast<int64_t>(seq + 1) * Period(d);
     if (d.vanish_after >= 0 && d.produced >= d.vanish_after) {

@@ -4,6 +4,8 @@
 #include <stdio.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
 #include <cstdio>
@@ -38,8 +40,11 @@ constexpr const char* kBaseFile = "tracks2d.base.csv";
 constexpr const char* kHistoryFile = "history.json";
 constexpr const char* kJournalFile = "journal.jsonl";
 constexpr const char* kPreviousDir = "previous";
-// The journal is folded into history.json (Flush) once it grows past this.
-constexpr size_t kJournalFlushBytes = 32u << 20;
+// Past this size the journal is dropped as soon as the background writer has folded every
+// line of it into history.json (cheap, on the owner thread); past the second, if the writer
+// cannot keep up, Flush() folds it synchronously.
+constexpr off_t kJournalRotateBytes = 8 << 20;
+constexpr off_t kJournalFlushBytes = 256 << 20;
 
 // FNV-1a 64: ties history.json to the base it was recorded on (not a security hash).
 std::string Digest(const std::string& text) {
@@ -418,9 +423,10 @@ void WriteNewSession(const fs::path& dir, const SessionConfig& config, const Vie
 }
 
 // Keeps the derived files (tracks2d.csv, session.json, history.json) in step with a kJournal
-// session without holding its owner thread: the owner hands over cheap snapshots (the tracks
-// are copy-on-write) and the history operations; the writer keeps its own copy of the undo
-// and redo stacks and writes when changes settle.
+// session without holding its owner thread: the owner hands over every history operation
+// and, when the writer is not busy writing, a copy-on-write snapshot of the tracks (one
+// pointer per frame); the writer keeps its own copy of the undo and redo stacks and writes
+// once the edits have settled (kQuiet without a change, or kMaxDelay after the first).
 class Session::BackgroundWriter {
  public:
   struct Op {
@@ -441,19 +447,31 @@ class Session::BackgroundWriter {
     cv_.notify_all();
     thread_.join();
   }
-  // Owner thread: one change, with the state after it.
-  void Push(Op op, Tracks2D tracks, std::vector<std::string> labels, int seq) {
+  // Owner thread: whether a snapshot would be used now (the writer is not writing); while it
+  // writes, the owner saves itself the copy and hands over the operations alone.
+  bool WantsSnapshot() const { return !writing_.load(); }
+  // Owner thread: one change (journal line `seq`), with the state after it if `tracks`.
+  void Push(Op op, int seq, const Tracks2D* tracks, const std::vector<std::string>* labels) {
+    Tracks2D copy;
+    if (tracks) copy = *tracks;  // outside the lock: the writer may be reading tracks_
     {
       std::lock_guard<std::mutex> lock(mu_);
-      ops_.push_back(std::move(op));
-      tracks_ = std::move(tracks);
-      labels_ = std::move(labels);
-      seq_ = seq;
-      dirty_ = true;
+      ops_.emplace_back(seq, std::move(op));
+      if (tracks) {
+        std::swap(tracks_, copy);
+        labels_ = *labels;
+        snapshot_seq_ = seq;
+        if (!dirty_) first_push_ = std::chrono::steady_clock::now();
+        dirty_ = true;
+      }
+      last_push_ = std::chrono::steady_clock::now();
     }
     cv_.notify_all();
-  }
-  // Owner thread: waits until nothing is pending; returns the last write error, if any.
+  }  // the replaced snapshot is freed here, outside the lock
+  // The journal seq the files on disk (history.json) include; -1 before the first write.
+  int written_seq() const { return written_seq_.load(); }
+  // Owner thread: writes a pending snapshot now and waits until nothing is being written;
+  // returns the last write error, if any.
   std::string Drain() {
     std::unique_lock<std::mutex> lock(mu_);
     drain_ = true;
@@ -466,19 +484,28 @@ class Session::BackgroundWriter {
   }
 
  private:
+  static constexpr std::chrono::milliseconds kQuiet{1000}, kMaxDelay{10000};
+
   void Loop() {
     std::unique_lock<std::mutex> lock(mu_);
     while (true) {
       cv_.wait(lock, [&] { return stop_ || dirty_; });
       if (!dirty_ && stop_) return;
       // Let a burst of edits settle before writing a whole take.
-      if (!drain_ && !stop_)
-        cv_.wait_for(lock, std::chrono::milliseconds(300), [&] { return stop_ || drain_; });
-      std::deque<Op> ops;
-      ops.swap(ops_);
-      Tracks2D tracks = tracks_;
+      while (!drain_ && !stop_) {
+        const auto due = std::min(last_push_ + kQuiet, first_push_ + kMaxDelay);
+        if (std::chrono::steady_clock::now() >= due) break;
+        cv_.wait_until(lock, due);
+      }
+      const int seq = snapshot_seq_;
+      std::vector<Op> ops;
+      while (!ops_.empty() && ops_.front().first <= seq) {
+        ops.push_back(std::move(ops_.front().second));
+        ops_.pop_front();
+      }
+      Tracks2D tracks;
+      std::swap(tracks, tracks_);
       std::vector<std::string> labels = labels_;
-      const int seq = seq_;
       dirty_ = false;
       writing_ = true;
       lock.unlock();
@@ -494,9 +521,11 @@ class Session::BackgroundWriter {
       } catch (const std::exception& e) {
         error = e.what();  // the journal still has every edit
       }
+      tracks = Tracks2D();
       lock.lock();
       writing_ = false;
       if (!error.empty()) error_ = error;
+      else written_seq_.store(seq);
       idle_cv_.notify_all();
     }
   }
@@ -527,11 +556,14 @@ class Session::BackgroundWriter {
   std::vector<Edit> undo_, redo_;  // the writer's own copy, folded from the ops
   std::mutex mu_;
   std::condition_variable cv_, idle_cv_;
-  std::deque<Op> ops_;
-  Tracks2D tracks_;
+  std::deque<std::pair<int, Op>> ops_;  // (journal seq, op), oldest first
+  Tracks2D tracks_;                     // the newest snapshot, after op `snapshot_seq_`
   std::vector<std::string> labels_;
-  int seq_ = 0;
-  bool dirty_ = false, writing_ = false, stop_ = false, drain_ = false;
+  int snapshot_seq_ = 0;
+  std::chrono::steady_clock::time_point first_push_, last_push_;
+  bool dirty_ = false, stop_ = false, drain_ = false;
+  std::atomic<bool> writing_{false};
+  std::atomic<int> written_seq_{-1};
   std::string error_;
   std::thread thread_;
 };
@@ -615,10 +647,16 @@ void Session::OnChange(const TracksChange& ch) {
       break;
     case TracksChange::Cause::kReset: return;
   }
+  if (journal_fd_ >= 0) {
+    const off_t bytes = ::lseek(journal_fd_, 0, SEEK_END);
+    // Everything in the journal is in history.json already: start a new one.
+    if (bytes > kJournalRotateBytes && writer_->written_seq() == journal_seq_) ResetJournal();
+  }
   AppendJournal(line.dump() + "\n");
-  writer_->Push(std::move(op), model_.tracks(), model_.labels(), journal_seq_);
-  const off_t journal_bytes = ::lseek(journal_fd_, 0, SEEK_END);
-  if (journal_bytes > 0 && static_cast<size_t>(journal_bytes) > kJournalFlushBytes) Flush();
+  const bool snapshot = writer_->WantsSnapshot();
+  writer_->Push(std::move(op), journal_seq_, snapshot ? &model_.tracks() : nullptr,
+                snapshot ? &model_.labels() : nullptr);
+  if (::lseek(journal_fd_, 0, SEEK_END) > kJournalFlushBytes) Flush();
 }
 
 void Session::AppendJournal(const std::string& line) {

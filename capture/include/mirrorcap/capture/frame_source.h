@@ -42,6 +42,10 @@ enum class VideoBackend {
 
 struct ReplayOptions {
   double sequence_fps = 30.0;  // frame rate assumed for image sequences, Hz
+  // Image folders only: a set of photos (calibration boards) rather than a take: gaps in the
+  // numbering are allowed and the frames are the files in number order (frame index = rank).
+  // For a take a gap is a dropped frame and stays an error.
+  bool allow_numbering_gaps = false;
   // Video files only. The frame cache decoded frames go to; null: FrameCache::Shared().
   std::shared_ptr<FrameCache> cache = nullptr;
   bool prefetch = true;  // decode ahead on a worker thread in the direction of reading
