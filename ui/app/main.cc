@@ -3,7 +3,7 @@
 // Options for scripts (scripts/gui_screenshots.sh) and tests:
 //   --size WxH            window size (default: the last one, or 1600x960)
 //   --do a,b,...          trigger these actions (shortcut table ids) once the frame is shown
-//   --select M            select marker M first
+//   --select M            select marker M (in order with the --do actions)
 //   --unmirror            mirror views un-mirrored
 //   --retrack-delay-ms N  slow re-tracks down (a screenshot of one running)
 //   --screenshot FILE     save a PNG of the window after that, and quit
@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
   QApplication::setApplicationName("mirrorcap-gui");
   mirrorcap::ui::ApplyTheme();
 
-  QString session, screenshot, select;
+  QString session, screenshot;
   QStringList actions;
   QSize size;
   bool unmirror = false;
@@ -55,8 +55,8 @@ int main(int argc, char** argv) {
       return args[++i];
     };
     if (a == "--screenshot") screenshot = next();
-    else if (a == "--do") actions = next().split(',', Qt::SkipEmptyParts);
-    else if (a == "--select") select = next();
+    else if (a == "--do") actions += next().split(',', Qt::SkipEmptyParts);
+    else if (a == "--select") actions << "select:" + next();
     else if (a == "--unmirror") unmirror = true;
     else if (a == "--retrack-delay-ms") delay_ms = next().toInt();
     else if (a == "--selftest-moves") selftest_moves = next().toInt();
@@ -103,9 +103,9 @@ int main(int argc, char** argv) {
 
   if (!screenshot.isEmpty()) {
     WaitFor([&] { return !presenter->IsOpen() || presenter->image_frame() == presenter->frame(); }, 5000);
-    if (!select.isEmpty()) presenter->Select(select.toStdString());
     for (const QString& id : actions) {
-      if (QAction* a = window.action(id.toStdString())) a->trigger();
+      if (id.startsWith("select:")) presenter->Select(id.mid(7).toStdString());
+      else if (QAction* a = window.action(id.toStdString())) a->trigger();
       else {
         std::fprintf(stderr, "mirrorcap-gui: error: --do: no action '%s'\n", qPrintable(id));
         return 2;
