@@ -136,6 +136,17 @@ void Sequential(benchmark::State& state, fs::path file, VideoBackend backend) {
   }
 }
 
+// Playback: reading on with the cache (256 MiB) and prefetch, as replay runs by default.
+void Play(benchmark::State& state, fs::path file, VideoBackend backend) {
+  auto source = mirrorcap::OpenReplay(file, Options(backend, 256u << 20, true));
+  int i = 0;
+  for (auto _ : state) {
+    mirrorcap::Frame f = source->Read(i);
+    benchmark::DoNotOptimize(f.image.data);
+    i = (i + 1) % source->FrameCount();
+  }
+}
+
 // Backwards from the last frame, one frame a step, as a GUI user steps back; the libav reader
 // with the cache (256 MiB) and prefetch as replay runs by default.
 void StepBack(benchmark::State& state, fs::path file, VideoBackend backend) {
@@ -179,6 +190,13 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(("Sequential/" + t.name + "/" + b.name).c_str(), Sequential,
                                    d / t.file, b.backend)
           ->Unit(ms)->Iterations(60);
+    }
+    if (!cv) {
+      for (const Take& t : Takes()) {
+        if (t.frames != kFrames) continue;
+        benchmark::RegisterBenchmark(("Play/" + t.name + "/libav").c_str(), Play, d / t.file,
+                                     b.backend)->Unit(ms)->Iterations(60);
+      }
     }
     benchmark::RegisterBenchmark((std::string("StepBack/h264/") + b.name).c_str(), StepBack,
                                  d / "h264.mp4", b.backend)
