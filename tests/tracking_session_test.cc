@@ -2,6 +2,7 @@
 // correction) and the session folder (atomic autosave, reopen with history, crash recovery,
 // error paths).
 
+#include <algorithm>
 #include <unistd.h>
 #include <cmath>
 #include <filesystem>
@@ -418,4 +419,46 @@ TEST(Corrections, MoveOneMarkerAndRetrackChangesOnlyWhatItMust) {
   model.Undo();
   model.Undo();
   EXPECT_TRUE(model.tracks() == before);
+}
+
+// Tracks2D copies share their rows until one side changes (tracks.h): a snapshot is not
+// touched by later edits, untouched frames stay shared, emptied frames disappear.
+TEST(Tracks2DStorage, CopiesAreSnapshotsThatShareUntouchedFrames) {
+  Tracks2D t;
+  for (int f = 0; f < 600; f += 3)
+    for (const char* m : {"a", "b"}) t.Set({f, "front", m, f * 1.0, 2.0, TrackStatus::kTracked});
+  const Tracks2D snapshot = t;
+  EXPECT_TRUE(snapshot == t);
+  EXPECT_TRUE(snapshot.SharesFrame(t, 300));
+  t.Set({300, "front", "a", 7.5, 2.0, TrackStatus::kManual});
+  t.Erase(303, "front", "a");
+  t.Erase(303, "front", "b");
+  t.Set({1000, "left", "c", 1, 1, TrackStatus::kTracked});
+  EXPECT_DOUBLE_EQ(snapshot.Find(300, "front", "a")->u_px, 300.0);
+  EXPECT_EQ(snapshot.Find(300, "front", "a")->status, TrackStatus::kTracked);
+  EXPECT_NE(snapshot.Find(303, "front", "a"), nullptr);
+  EXPECT_EQ(snapshot.Find(1000, "left", "c"), nullptr);
+  EXPECT_EQ(snapshot.size(), 400u);
+  EXPECT_EQ(t.size(), 399u);
+  EXPECT_FALSE(snapshot == t);
+  EXPECT_FALSE(snapshot.SharesFrame(t, 300));
+  EXPECT_TRUE(snapshot.SharesFrame(t, 297));  // same chunk, untouched frame
+  EXPECT_TRUE(snapshot.SharesFrame(t, 30));   // another chunk
+  EXPECT_EQ(t.Find(303, "front", "b"), nullptr);
+  const std::vector<int> frames = t.Frames();
+  EXPECT_EQ(std::count(frames.begin(), frames.end(), 303), 0);
+  EXPECT_EQ(t.FrameCount(), 1001);
+  EXPECT_EQ(snapshot.FrameCount(), 598);
+  EXPECT_EQ(t.Views(), (std::vector<std::string>{"front", "left"}));
+  Tracks2D rebuilt;
+  for (const Observation& o : t.All()) rebuilt.Set(o);
+  EXPECT_TRUE(rebuilt == t);
+  EXPECT_FALSE(rebuilt.SharesFrame(t, 0));
+  Tracks2D empty = t;
+  for (const Observation& o : t.All()) empty.Erase(o.frame, o.view, o.marker);
+  EXPECT_TRUE(empty.empty());
+  EXPECT_EQ(empty.FrameCount(), 0);
+  EXPECT_TRUE(empty == Tracks2D());
+  EXPECT_EQ(t.size(), 399u);
+  EXPECT_THROW(t.Set({-1, "front", "a", 0, 0, TrackStatus::kTracked}), InputError);
 }

@@ -1,5 +1,5 @@
-// Tracks2D's storage: rows per frame, each frame's rows shared between copies until one of
-// them changes it (tracks.h says why).
+// Tracks2D's storage: rows per frame, frames per chunk, each level shared between copies
+// until one of them changes it (tracks.h says why).
 
 #include <set>
 
@@ -8,15 +8,39 @@
 
 namespace mirrorcap {
 
+namespace {
+// The level below `p`, made private to this copy: a new one if missing, a clone if shared.
+// use_count() == 1 means no other Tracks2D holds it, and only this (owner) thread can make
+// one, so changing it in place is safe.
+template <class T>
+T& Own(std::shared_ptr<T>& p) {
+  if (!p)
+    p = std::make_shared<T>();
+  else if (p.use_count() > 1)
+    p = std::make_shared<T>(*p);
+  return *p;
+}
+}  // namespace
+
+template <class Fn>
+void Tracks2D::ForEachFrame(Fn&& fn) const {
+  if (!chunks_) return;
+  for (const auto& [c, chunk] : *chunks_)
+    for (const auto& [frame, rows] : *chunk) fn(frame, *rows);
+}
+
+const Tracks2D::FrameRows* Tracks2D::FindFrame(int frame) const {
+  if (!chunks_ || frame < 0) return nullptr;
+  auto c = chunks_->find(frame / kChunkFrames);
+  if (c == chunks_->end()) return nullptr;
+  auto f = c->second->find(frame);
+  return f == c->second->end() ? nullptr : f->second.get();
+}
+
 Tracks2D::FrameRows& Tracks2D::MutableFrame(int frame) {
-  std::shared_ptr<FrameRows>& rows = frames_[frame];
-  // use_count() == 1: no copy of this Tracks2D holds the frame, and only this (owner) thread
-  // can make one, so changing it in place is safe.
-  if (!rows)
-    rows = std::make_shared<FrameRows>();
-  else if (rows.use_count() > 1)
-    rows = std::make_shared<FrameRows>(*rows);
-  return *rows;
+  Chunks& chunks = Own(chunks_);
+  Chunk& chunk = Own(chunks[frame / kChunkFrames]);
+  return Own(chunk[frame]);
 }
 
 void Tracks2D::Set(const Observation& obs) {
@@ -28,75 +52,84 @@ void Tracks2D::Set(const Observation& obs) {
 }
 
 void Tracks2D::Erase(int frame, const std::string& view, const std::string& marker) {
-  auto f = frames_.find(frame);
-  if (f == frames_.end() || !f->second->count({view, marker})) return;
+  const FrameRows* existing = FindFrame(frame);
+  if (!existing || !existing->count({view, marker})) return;
   FrameRows& rows = MutableFrame(frame);
   rows.erase({view, marker});
   --size_;
-  if (rows.empty()) frames_.erase(frame);
+  if (!rows.empty()) return;
+  Chunk& chunk = *(*chunks_)[frame / kChunkFrames];  // both owned by MutableFrame
+  chunk.erase(frame);
+  if (chunk.empty()) chunks_->erase(frame / kChunkFrames);
+  if (chunks_->empty()) chunks_.reset();
 }
 
 const Observation* Tracks2D::Find(int frame, const std::string& view,
                                   const std::string& marker) const {
-  auto f = frames_.find(frame);
-  if (f == frames_.end()) return nullptr;
-  auto it = f->second->find({view, marker});
-  return it == f->second->end() ? nullptr : &it->second;
+  const FrameRows* rows = FindFrame(frame);
+  if (!rows) return nullptr;
+  auto it = rows->find({view, marker});
+  return it == rows->end() ? nullptr : &it->second;
 }
 
 std::vector<Observation> Tracks2D::All() const {
   std::vector<Observation> out;
   out.reserve(size_);
-  for (const auto& [frame, rows] : frames_)
-    for (const auto& [key, o] : *rows) out.push_back(o);
+  ForEachFrame([&](int, const FrameRows& rows) {
+    for (const auto& [key, o] : rows) out.push_back(o);
+  });
   return out;
 }
 
 std::vector<Observation> Tracks2D::AtFrame(int frame) const {
   std::vector<Observation> out;
-  auto f = frames_.find(frame);
-  if (f == frames_.end()) return out;
-  out.reserve(f->second->size());
-  for (const auto& [key, o] : *f->second) out.push_back(o);
+  const FrameRows* rows = FindFrame(frame);
+  if (!rows) return out;
+  out.reserve(rows->size());
+  for (const auto& [key, o] : *rows) out.push_back(o);
   return out;
 }
 
 std::vector<int> Tracks2D::Frames() const {
   std::vector<int> out;
-  out.reserve(frames_.size());
-  for (const auto& [frame, rows] : frames_) out.push_back(frame);
+  ForEachFrame([&](int frame, const FrameRows&) { out.push_back(frame); });
   return out;
 }
 
 std::vector<std::string> Tracks2D::Markers() const {
   std::set<std::string> s;
-  for (const auto& [frame, rows] : frames_)
-    for (const auto& [key, o] : *rows) s.insert(key.second);
+  ForEachFrame([&](int, const FrameRows& rows) {
+    for (const auto& [key, o] : rows) s.insert(key.second);
+  });
   return {s.begin(), s.end()};
 }
 
 std::vector<std::string> Tracks2D::Views() const {
   std::set<std::string> s;
-  for (const auto& [frame, rows] : frames_)
-    for (const auto& [key, o] : *rows) s.insert(key.first);
+  ForEachFrame([&](int, const FrameRows& rows) {
+    for (const auto& [key, o] : rows) s.insert(key.first);
+  });
   return {s.begin(), s.end()};
 }
 
-int Tracks2D::FrameCount() const { return frames_.empty() ? 0 : frames_.rbegin()->first + 1; }
+int Tracks2D::FrameCount() const {
+  if (!chunks_) return 0;
+  return chunks_->rbegin()->second->rbegin()->first + 1;
+}
 
 bool Tracks2D::SharesFrame(const Tracks2D& other, int frame) const {
-  auto a = frames_.find(frame), b = other.frames_.find(frame);
-  if (a == frames_.end() || b == other.frames_.end())
-    return a == frames_.end() && b == other.frames_.end();
-  return a->second == b->second;
+  const FrameRows *a = FindFrame(frame), *b = other.FindFrame(frame);
+  return a == b;  // both absent, or the very same rows
 }
 
 bool Tracks2D::operator==(const Tracks2D& other) const {
-  if (size_ != other.size_ || frames_.size() != other.frames_.size()) return false;
-  for (auto a = frames_.begin(), b = other.frames_.begin(); a != frames_.end(); ++a, ++b) {
-    if (a->first != b->first) return false;
-    if (a->second == b->second) continue;
-    const FrameRows &ra = *a->second, &rb = *b->second;
+  if (size_ != other.size_) return false;
+  if (chunks_ == other.chunks_) return true;
+  const std::vector<int> fa = Frames(), fb = other.Frames();
+  if (fa != fb) return false;
+  for (int frame : fa) {
+    const FrameRows &ra = *FindFrame(frame), &rb = *other.FindFrame(frame);
+    if (&ra == &rb) continue;
     if (ra.size() != rb.size()) return false;
     for (auto x = ra.begin(), y = rb.begin(); x != ra.end(); ++x, ++y) {
       if (x->first != y->first || x->second.status != y->second.status ||

@@ -48,10 +48,11 @@ struct Observation {
 };
 
 // All observations of a take, with lookup by (frame, view, marker).
-// Stored per frame, copy-on-write: copying a Tracks2D shares every frame's rows and costs
-// about a pointer per frame, so a snapshot for a worker thread (a re-track, a background
-// save) is cheap; the first change to a shared frame copies that frame only. A copy may be
-// read on another thread while the original is changed on its owner thread.
+// Stored copy-on-write in three levels (chunks of kChunkFrames frames, frames, rows): copying
+// a Tracks2D copies one pointer, so a snapshot for a worker thread (a re-track, a background
+// save) costs nothing whatever the take's length; the first change after a copy copies the
+// chunk list, the one chunk and the one frame it touches. A copy may be read on another
+// thread while the original is changed on its owner thread.
 class Tracks2D {
  public:
   void Set(const Observation& obs);  // inserts or replaces; InputError for a negative frame
@@ -70,9 +71,15 @@ class Tracks2D {
   bool SharesFrame(const Tracks2D& other, int frame) const;
 
  private:
+  static constexpr int kChunkFrames = 256;
   using FrameRows = std::map<std::pair<std::string, std::string>, Observation>;  // (view, marker)
+  using Chunk = std::map<int, std::shared_ptr<FrameRows>>;                        // frame -> rows
+  using Chunks = std::map<int, std::shared_ptr<Chunk>>;                           // chunk -> frames
+  const FrameRows* FindFrame(int frame) const;
   FrameRows& MutableFrame(int frame);
-  std::map<int, std::shared_ptr<FrameRows>> frames_;
+  template <class Fn>
+  void ForEachFrame(Fn&& fn) const;  // fn(frame, rows) in frame order
+  std::shared_ptr<Chunks> chunks_;   // null when empty
   size_t size_ = 0;
 };
 
