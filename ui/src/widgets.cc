@@ -5,6 +5,7 @@
 
 #include <QEvent>
 #include <QHBoxLayout>
+#include <QKeySequence>
 #include <QLabel>
 #include <QMouseEvent>
 #include <QPainter>
@@ -132,7 +133,7 @@ void ViewPane::paintEvent(QPaintEvent*) {
   if (presenter_->image_frame() == presenter_->frame() && !presenter_->image().isNull()) {
     p.save();
     p.setTransform(t);
-    p.setRenderHint(QPainter::SmoothPixmapTransform, zoom_ * t.m22() < 3);
+    p.setRenderHint(QPainter::SmoothPixmapTransform, std::abs(t.m22()) < 3);  // sharp pixels when zoomed
     p.setClipRect(roi_);
     p.drawImage(QPointF(-0.5, -0.5), presenter_->image());
     p.restore();
@@ -155,8 +156,11 @@ void ViewPane::paintEvent(QPaintEvent*) {
         QPainterPath path;
         path.moveTo(ToWidget(curve[0]));
         for (size_t i = 1; i < curve.size(); ++i) path.lineTo(ToWidget(curve[i]));
+        p.save();
+        p.setClipRect(t.mapRect(roi_));
         p.setPen(QPen(QColor(255, 214, 0, 170), 1.2, Qt::DashLine));
         p.drawPath(path);
+        p.restore();
       }
     }
     if (auto pred = presenter_->PredictedPosition(view_, sel)) {
@@ -635,10 +639,27 @@ void HelpOverlay::paintEvent(QPaintEvent*) {
   QFont head = font();
   head.setBold(true);
   const int line = fontMetrics().height() + 4;
+  // Keys as a person reads them: Shift+Tab arrives as Backtab.
+  auto key_text = [](const ShortcutSpec& s) {
+    QStringList keys;
+    for (const std::string& k : s.keys) {
+      QString t = QKeySequence(Q(k)).toString(QKeySequence::NativeText);
+      if (t == QLatin1String("Backtab") || t == QLatin1String("Shift+Backtab"))
+        t = QStringLiteral("Shift+Tab");
+      if (!keys.contains(t)) keys << t;
+    }
+    return keys.join(QStringLiteral(", "));
+  };
+  int key_w = 0, text_w = 0;
+  for (const ShortcutSpec& s : ShortcutTable()) {
+    key_w = std::max(key_w, fontMetrics().horizontalAdvance(key_text(s)));
+    text_w = std::max(text_w, fontMetrics().horizontalAdvance(Q(s.text)));
+  }
+  key_w += 18;
   // Columns of groups, as many as fit.
-  const int col_w = 380;
+  const int col_w = key_w + text_w + 36;
   const int cols = std::max(1, std::min(3, (width() - 40) / col_w));
-  const int x0 = (width() - cols * col_w) / 2;
+  const int x0 = std::max(10, (width() - cols * col_w) / 2);
   int col = 0, y = 70;
   const int y_max = height() - 30;
   std::string group;
@@ -655,13 +676,11 @@ void HelpOverlay::paintEvent(QPaintEvent*) {
       p.drawText(QPoint(x0 + col * col_w, y), Q(group));
       y += line;
     }
-    QStringList keys;
-    for (const std::string& k : s.keys) keys << QKeySequence(Q(k)).toString(QKeySequence::NativeText);
     p.setFont(body);
     p.setPen(QColor(255, 214, 0));
-    p.drawText(QPoint(x0 + col * col_w, y), keys.join(QStringLiteral(", ")));
+    p.drawText(QPoint(x0 + col * col_w, y), key_text(s));
     p.setPen(QColor(230, 230, 230));
-    p.drawText(QPoint(x0 + col * col_w + 150, y), Q(s.text));
+    p.drawText(QPoint(x0 + col * col_w + key_w, y), Q(s.text));
     y += line;
     if (y > y_max) {
       ++col;
