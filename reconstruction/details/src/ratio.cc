@@ -590,17 +590,16 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
   return rms;
 }
 
-}  // namespace
 
-FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& markers, unsigned keep) {
-  Impl& m = *impl_;
-  FrameDetails out;
-  if (frame_bgr.size() != m.size) {
-    out.message = "frame size differs from the neutral frame";
-    return out;
-  }
+// RatioExtractor::Process's stages, in order, over the extractor's per-frame buffers.
+
+// The markers both frames have, neutral positions in `from` and this frame's in `to`; the RBF
+// system is factorised again only when that set changes. False (out.message says why) if the
+// set cannot be fitted.
+bool MatchMarkers(RatioExtractor::Impl& m, const MarkerSet& markers, std::vector<cv::Point2d>& to,
+                  FrameDetails& out) {
   std::vector<std::string> labels;
-  std::vector<cv::Point2d> from, to;
+  std::vector<cv::Point2d> from;
   for (const auto& [label, p] : markers) {
     auto it = m.neutral_markers.find(label);
     if (it == m.neutral_markers.end() || !std::isfinite(p.x) || !std::isfinite(p.y)) continue;
@@ -614,11 +613,18 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     const RbfFitStatus st = basis.Factorize(from, m.rbf, &labels);
     if (!st.ok) {
       out.message = st.message;
-      return out;
+      return false;
     }
     m.basis = std::move(basis);
     m.basis_labels = labels;
   }
+  return true;
+}
+
+// The frame warped onto the neutral over the roi by the RBF through the markers: m.map (roi
+// layout, full-image px), m.warped (float levels) and, when `direct8`, m.warped8.
+void Warp(RatioExtractor::Impl& m, const cv::Mat& frame_bgr, const std::vector<cv::Point2d>& to,
+          unsigned keep, bool direct8) {
   const cv::Rect roi = m.roi;
   const RbfWarp2D warp = RbfWarp2D::Fit(m.basis, to);
   cv::Mat& map = m.map;
@@ -627,11 +633,6 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   // The frame's dots land exactly on the neutral's (the RBF interpolates the markers), so the
   // warped frame is filled with the neutral's disc stencil: no per-frame disc work.
   const RefineOptions& ro = m.options.refine;
-  // The plain warp of an 8-bit frame is resampled in 8 bits (OpenCV interpolates in fixed
-  // point with 1/32 px weights either way; the result is rounded to the frame's own levels)
-  // and divided from there: no float copy of the frame. Everything else works in float.
-  // (The same resampling whatever `keep` asks for, so the keep bits change no result.)
-  const bool direct8 = frame_bgr.type() == CV_8UC3 && ro.mode == RefineMode::kNone;
   cv::Mat& frame = m.frame_f;
   cv::Mat& warped = m.warped;
   if (direct8) {
@@ -646,26 +647,38 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   if (ro.mode == RefineMode::kFlow || (keep & kKeepWarp) || (ro.confidence && ro.measured_uncertainty)) {
     ApplyFill(m.holes, warped);
   }
-  if (ro.mode == RefineMode::kFlow) {
-    out.refine_rms_px = SmoothResidualFlow(m, warped);
-    const cv::Mat& flow = m.flow_up;
-    // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
-    cv::Mat& grid = m.grid;
-    grid.create(roi.size(), CV_32FC2);
-    for (int y = 0; y < roi.height; ++y) {
-      cv::Vec2f* g = grid.ptr<cv::Vec2f>(y);
-      const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < roi.width; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
-    }
-    cv::remap(map, m.composed, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    std::swap(m.map, m.composed);
-    cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-    ApplyFill(m.holes, warped);
-  }
+}
 
-  // Division, guarded against dark pixels: (F_i + g) / (F_0 + g) - 1 with g = 1 level keeps
-  // dark channels finite and biases a mid-grey ratio by < 0.2 %. The deviation from 1 is what
-  // is filled and smoothed, so equal pixels give exactly 1 whatever the filters' rounding.
+// The flow refinement: the residual flow left after the RBF warp, composed into m.map, and the
+// frame warped again through the composed map.
+void Refine(RatioExtractor::Impl& m, FrameDetails& out) {
+  const cv::Rect roi = m.roi;
+  cv::Mat& map = m.map;
+  cv::Mat& frame = m.frame_f;
+  cv::Mat& warped = m.warped;
+  out.refine_rms_px = SmoothResidualFlow(m, warped);
+  const cv::Mat& flow = m.flow_up;
+  // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
+  cv::Mat& grid = m.grid;
+  grid.create(roi.size(), CV_32FC2);
+  for (int y = 0; y < roi.height; ++y) {
+    cv::Vec2f* g = grid.ptr<cv::Vec2f>(y);
+    const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < roi.width; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
+  }
+  cv::remap(map, m.composed, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  std::swap(m.map, m.composed);
+  cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  ApplyFill(m.holes, warped);
+}
+
+// Division, guarded against dark pixels: (F_i + g) / (F_0 + g) - 1 with g = 1 level keeps
+// dark channels finite and biases a mid-grey ratio by < 0.2 %. The deviation from 1 is what
+// is filled and smoothed, so equal pixels give exactly 1 whatever the filters' rounding.
+// Into m.dev (CV_32FC4: B, G, R, luminance), from m.warped8 when `direct8`, else m.warped.
+void Ratio(RatioExtractor::Impl& m, bool direct8) {
+  const cv::Rect roi = m.roi;
+  const cv::Mat& warped = m.warped;
   const float g = 1.0f, hi = static_cast<float>(m.options.ratio.max_ratio) - 1.0f;
   cv::Mat& dev = m.dev;
   dev.create(roi.size(), CV_32FC4);
@@ -711,11 +724,17 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
       o[4 * x + 3] = std::min((l + g) / d[4 * x + 3] - 1.0f, hi);
     }
   }
+}
 
-  // Confidence: the neutral-only gradient risk (precomputed), times pixels that land inside
-  // the front view and where the warp neither folds nor compresses/stretches by > 4x.
+// Confidence: the neutral-only gradient risk (precomputed), times pixels that land inside
+// the front view and where the warp neither folds nor compresses/stretches by > 4x.
+// *any_dropped: whether a pixel inside the mask (and outside the discs) lost trust.
+cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
+  const RefineOptions& ro = m.options.refine;
+  const cv::Rect roi = m.roi;
+  const cv::Mat& map = m.map;
+  const cv::Mat& warped = m.warped;
   cv::Mat conf;
-  bool any_dropped = false;
   if (ro.confidence) {
     if (ro.measured_uncertainty) {
       // The misregistration left after the warp, estimated per pixel: the local residual of
@@ -776,12 +795,20 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     }
     cv::Mat low = (conf < 1.0f) & m.mask_roi;
     low.setTo(0, m.holes_roi);
-    any_dropped = cv::countNonZero(low) > 0;
+    *any_dropped = cv::countNonZero(low) > 0;
   } else {
     conf = m.conf_base;
   }
-  // Untrusted pixels are refilled from trusted neighbours (normalised convolution); then the
-  // neutral marker discs, which carry no measurement, from their rims.
+  return conf;
+}
+
+// Untrusted pixels are refilled from trusted neighbours (normalised convolution); then the
+// neutral marker discs, which carry no measurement, from their rims; then the optional
+// smoothing. Returns the deviation to write: m.dev, or m.dev_s when smoothed.
+const cv::Mat* Fill(RatioExtractor::Impl& m, const cv::Mat& conf, bool any_dropped) {
+  const RefineOptions& ro = m.options.refine;
+  const cv::Rect roi = m.roi;
+  cv::Mat& dev = m.dev;
   if (any_dropped) {
     cv::Mat fw = conf.clone();
     fw.setTo(0, m.holes_roi);
@@ -802,8 +829,13 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     cv::GaussianBlur(dev, m.dev_s, {0, 0}, m.options.ratio.smooth_sigma_px);
     final_dev = &m.dev_s;
   }
-  // Full-image outputs: 1 outside the mask.
-  // Every pixel is written once (no separate fill pass over the whole image).
+  return final_dev;
+}
+
+// Full-image outputs: 1 outside the mask.
+// Every pixel is written once (no separate fill pass over the whole image).
+void WriteRatio(const RatioExtractor::Impl& m, const cv::Mat* final_dev, FrameDetails& out) {
+  const cv::Rect roi = m.roi;
   out.ratio.create(m.size, CV_32FC3);
   out.ratio_luma.create(m.size, CV_32F);
   for (int y = 0; y < m.size.height; ++y) {
@@ -853,6 +885,11 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
       rl[x] = 1.0f + in * d[4 * x + 3];
     }
   }
+}
+
+// What the caller asked to keep (confidence, warp), and the share of the mask left untrusted.
+void Summarise(const RatioExtractor::Impl& m, const cv::Mat& conf, unsigned keep, FrameDetails& out) {
+  const cv::Rect roi = m.roi;
   if (keep & kKeepConfidence) {
     out.confidence = cv::Mat::zeros(m.size, CV_32F);
     conf.copyTo(out.confidence(roi));
@@ -863,9 +900,35 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
                                      : 0.0;
   out.roi = roi;
   if (keep & kKeepWarp) {
-    out.warp_map = map.clone();
-    out.warped = warped.clone();
+    out.warp_map = m.map.clone();
+    out.warped = m.warped.clone();
   }
+}
+
+}  // namespace
+
+FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& markers, unsigned keep) {
+  Impl& m = *impl_;
+  FrameDetails out;
+  if (frame_bgr.size() != m.size) {
+    out.message = "frame size differs from the neutral frame";
+    return out;
+  }
+  std::vector<cv::Point2d> to;
+  if (!MatchMarkers(m, markers, to, out)) return out;
+  const RefineOptions& ro = m.options.refine;
+  // The plain warp of an 8-bit frame is resampled in 8 bits (OpenCV interpolates in fixed
+  // point with 1/32 px weights either way; the result is rounded to the frame's own levels)
+  // and divided from there: no float copy of the frame. Everything else works in float.
+  // (The same resampling whatever `keep` asks for, so the keep bits change no result.)
+  const bool direct8 = frame_bgr.type() == CV_8UC3 && ro.mode == RefineMode::kNone;
+  Warp(m, frame_bgr, to, keep, direct8);
+  if (ro.mode == RefineMode::kFlow) Refine(m, out);
+  Ratio(m, direct8);
+  bool any_dropped = false;
+  const cv::Mat conf = Confidence(m, &any_dropped);
+  WriteRatio(m, Fill(m, conf, any_dropped), out);
+  Summarise(m, conf, keep, out);
   out.ok = true;
   out.message = "ok";
   return out;
