@@ -72,6 +72,65 @@ struct TrackState {
 
 double Dist(cv::Point2d a, cv::Point2d b) { return std::hypot(a.x - b.x, a.y - b.y); }
 
+// One view's detections during a step, and which of them are already taken.
+struct ViewDetections {
+  const std::vector<Detection>& D;
+  std::vector<bool>& taken;
+  int nd;
+
+  // The nearest free detection within `radius` of p (-1 if none); *second, if given, the
+  // runner-up.
+  int NearestFree(cv::Point2d p, double radius, int* second) const {
+    int best = -1;
+    double bd = radius, sd = 1e18;
+    if (second) *second = -1;
+    for (int j = 0; j < nd; ++j) {
+      if (taken[j]) continue;
+      const double d = Dist({D[j].u_px, D[j].v_px}, p);
+      if (d < bd) {
+        if (best >= 0 && second) { *second = best; sd = bd; }
+        bd = d;
+        best = j;
+      } else if (d < sd && second) {
+        sd = d;
+        *second = j;
+      }
+    }
+    (void)sd;
+    return best;
+  }
+
+  // Gated assignment of the rows `subset` (predictions p, gates g) to the free detections.
+  std::vector<int> Assign(const std::vector<cv::Point2d>& p, const std::vector<double>& g,
+                          const std::vector<int>& subset) const {
+    std::vector<std::vector<double>> cost(subset.size(), std::vector<double>(nd, internal::kNoEdge));
+    double gmax = 0;
+    for (size_t r = 0; r < subset.size(); ++r) {
+      const int rr = subset[r];
+      gmax = std::max(gmax, g[rr]);
+      for (int j = 0; j < nd; ++j) {
+        if (taken[j]) continue;
+        const double d = Dist({D[j].u_px, D[j].v_px}, p[rr]);
+        if (d < g[rr]) cost[r][j] = d * d;
+      }
+    }
+    return internal::SolveGatedAssignment(cost, gmax * gmax);
+  }
+};
+
+// One view's editable active tracks during a step (row r is marker rows[r]): their
+// predictions, gates, matched detections (-1: none) and optical-flow predictions.
+struct ViewRows {
+  std::vector<int> rows;
+  int nr = 0;
+  std::vector<cv::Point2d> pred;
+  std::vector<double> gate;
+  std::vector<int> match;
+  std::vector<std::optional<cv::Point2d>> flow;
+  std::vector<bool> ambiguous;
+  bool sudden = false;
+};
+
 }  // namespace
 
 struct Tracker::Impl {
@@ -422,6 +481,23 @@ struct Tracker::Impl {
 
   TrackFrameReport StepView(const std::vector<std::vector<Detection>>& dets, int frame,
                        Tracks2D* tracks);
+  // StepView's stages. For one view: its tracks followed to this frame's detections.
+  void TrackView(int v, const std::vector<Detection>& D, int frame, Tracks2D* tracks,
+                 std::vector<bool>& taken, std::vector<char>& wrote, TrackFrameReport* rep);
+  std::vector<int> HoldFixed(int v, ViewDetections& vd, int frame, Tracks2D* tracks,
+                             std::vector<char>& wrote);
+  void Predict(int v, ViewRows& r) const;
+  bool SuddenMotion(int v, const ViewDetections& vd, const ViewRows& r) const;
+  void FlowReassign(int v, ViewDetections& vd, ViewRows& r);
+  void FlagAmbiguous(const ViewDetections& vd, ViewRows& r) const;
+  void SetStatuses(int v, const ViewDetections& vd, const ViewRows& r);
+  // The whole frame after a sudden motion in a view.
+  void FlagSuddenFrame(int frame, Tracks2D* tracks, const std::vector<std::vector<char>>& wrote,
+                       TrackFrameReport* rep);
+  // For one view, after the cross-view check: inactive tracks found again, entering markers.
+  void ReacquireView(int v, const std::vector<Detection>& D, int frame, std::vector<bool>& taken,
+                     const std::vector<char>& wrote, TrackFrameReport* rep);
+  void Reacquire(int v, ViewDetections& vd, int frame, const std::vector<char>& wrote);
   // Clears the doubt of mirror pairings whose epipolar curve holds no rival this frame (every
   // other dot near it belongs to a settled pair of another marker).
   void ReviewDoubts(const std::vector<std::vector<Detection>>& dets, int frame);
@@ -609,291 +685,339 @@ TrackFrameReport Tracker::Impl::StepView(const std::vector<std::vector<Detection
   rep.frame = frame;
   std::vector<std::vector<bool>> taken(NumViews());
   std::vector<std::vector<char>> wrote(NumViews(), std::vector<char>(NumMarkers(), 0));
-  for (int v = 0; v < NumViews(); ++v) {
-    const auto& D = dets[v];
-    const int nd = static_cast<int>(D.size());
-    taken[v].assign(nd, false);
-    const std::string& vn = layout.views[v].name;
-    auto nearest_free = [&](cv::Point2d p, double radius, int* second) {
-      int best = -1;
-      double bd = radius, sd = 1e18;
-      if (second) *second = -1;
-      for (int j = 0; j < nd; ++j) {
-        if (taken[v][j]) continue;
-        const double d = Dist({D[j].u_px, D[j].v_px}, p);
-        if (d < bd) {
-          if (best >= 0 && second) { *second = best; sd = bd; }
-          bd = d;
-          best = j;
-        } else if (d < sd && second) {
-          sd = d;
-          *second = j;
-        }
-      }
-      (void)sd;
-      return best;
-    };
-    // 1. Fixed observations: tracks we may not write, and the operator's keyframes.
-    std::vector<int> rows;
-    for (int m = 0; m < NumMarkers(); ++m) {
-      TrackState& s = st[v][m];
-      if (!s.exists) continue;
-      const Observation* o = tracks->Find(frame, vn, labels[m]);
-      if (!s.editable || (o && o->status == TrackStatus::kManual)) {
-        if (o && HasPosition(o->status)) {
-          const cv::Point2d p(o->u_px, o->v_px);
-          const int j = nearest_free(p, 2.0, nullptr);
-          if (j >= 0) taken[v][j] = true;
-          Observe(s, p, j >= 0 ? &D[j] : nullptr, o->status);
-        } else if (o) {
-          s.status = o->status;
-          s.active = false;
-        }
-        wrote[v][m] = 2;  // fixed: not rewritten
-        continue;
-      }
-      if (s.active) rows.push_back(m);
-    }
-    // 2. Constant-velocity prediction, gated assignment.
-    const int nr = static_cast<int>(rows.size());
-    std::vector<cv::Point2d> pred(nr);
-    std::vector<double> gate(nr);
-    for (int r = 0; r < nr; ++r) {
-      const TrackState& s = st[v][rows[r]];
-      pred[r] = s.pos + (s.vel_valid ? s.vel : cv::Point2d(0, 0));
-      const double speed = s.vel_valid ? std::hypot(s.vel.x, s.vel.y) : 0.0;
-      gate[r] = std::min(opt.max_gate_px, opt.gate_px + opt.gate_speed_factor * speed);
-    }
-    auto assign = [&](const std::vector<cv::Point2d>& p, const std::vector<double>& g,
-                      const std::vector<int>& subset) {
-      std::vector<std::vector<double>> cost(subset.size(), std::vector<double>(nd, internal::kNoEdge));
-      double gmax = 0;
-      for (size_t r = 0; r < subset.size(); ++r) {
-        const int rr = subset[r];
-        gmax = std::max(gmax, g[rr]);
-        for (int j = 0; j < nd; ++j) {
-          if (taken[v][j]) continue;
-          const double d = Dist({D[j].u_px, D[j].v_px}, p[rr]);
-          if (d < g[rr]) cost[r][j] = d * d;
-        }
-      }
-      return internal::SolveGatedAssignment(cost, gmax * gmax);
-    };
-    std::vector<int> all(nr);
-    for (int r = 0; r < nr; ++r) all[r] = r;
-    std::vector<int> match = assign(pred, gate, all);
-    // Sudden motion (a dropped stretch of video, a jerk of the head): when most tracks of the
-    // view find nothing near their constant-velocity prediction, nearest-neighbour assignment
-    // can land on the neighbouring dots. Such a frame is flagged whole (jumped) and the pass
-    // stops there for a person, instead of guessing.
-    bool sudden = false;
-    if (nr >= opt.sudden_min_tracks) {
-      int far = 0, counted = 0;
-      for (int r = 0; r < nr; ++r) {
-        if (!st[v][rows[r]].vel_valid) continue;  // no motion model yet: nothing to test
-        if (match[r] < 0 && !Inside(v, pred[r])) continue;  // leaving the view: expected
-        ++counted;
-        if (match[r] < 0 || Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]) > opt.jump_px)
-          ++far;
-      }
-      sudden = counted >= opt.sudden_min_tracks && far > opt.sudden_fraction * counted;
-      if (sudden) rep.sudden_motion = true;
-    }
-    // 3. Optical flow for the rows that found nothing or something far from the prediction.
-    std::vector<int> need;
-    for (int r = 0; r < nr; ++r) {
-      if (match[r] < 0 || Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]) > opt.jump_px)
-        need.push_back(r);
-    }
-    std::vector<std::optional<cv::Point2d>> flow(nr);
-    if (!need.empty() && opt.optical_flow) {
-      std::vector<cv::Point2d> from;
-      for (int r : need) from.push_back(st[v][rows[r]].pos);
-      auto f = Flow(from);
-      for (size_t k = 0; k < need.size(); ++k) flow[need[k]] = f[k];
-      // Re-assign those rows around their flow prediction, among detections the others left.
-      std::vector<bool> held(nd, false);
-      for (int r = 0; r < nr; ++r)
-        if (match[r] >= 0 && std::find(need.begin(), need.end(), r) == need.end()) held[match[r]] = true;
-      std::vector<int> sub;
-      std::vector<cv::Point2d> p2 = pred;
-      std::vector<double> g2 = gate;
-      for (int r : need)
-        if (flow[r]) {
-          sub.push_back(r);
-          p2[r] = *flow[r];
-          g2[r] = std::max(3.0, 0.5 * opt.gate_px);
-        }
-      if (!sub.empty()) {
-        for (int j = 0; j < nd; ++j) if (held[j]) taken[v][j] = true;
-        std::vector<int> m2 = assign(p2, g2, sub);
-        for (int j = 0; j < nd; ++j) if (held[j]) taken[v][j] = false;
-        for (size_t k = 0; k < sub.size(); ++k) {
-          const int r = sub[k];
-          if (m2[k] >= 0) {
-            match[r] = m2[k];
-            pred[r] = *flow[r];  // the flow prediction explains it: not a jump
-          }
-        }
-        // Two rows must not share a detection after the re-assignment.
-        std::vector<int> owner(nd, -1);
-        for (int r = 0; r < nr; ++r) {
-          if (match[r] < 0) continue;
-          if (owner[match[r]] >= 0) {
-            const int o = owner[match[r]];
-            const bool keep_o = std::find(sub.begin(), sub.end(), o) == sub.end();
-            if (keep_o) match[r] = -1; else { match[o] = -1; owner[match[r]] = r; }
-          } else {
-            owner[match[r]] = r;
-          }
-        }
-      }
-    }
-    for (int r = 0; r < nr; ++r)
-      if (match[r] >= 0) taken[v][match[r]] = true;
-    // 4. Ambiguity: an unclaimed second candidate or a nearly-as-good swap.
-    std::vector<bool> ambiguous(nr, false);
-    std::vector<int> owner(nd, -1);
-    for (int r = 0; r < nr; ++r) if (match[r] >= 0) owner[match[r]] = r;
-    for (int r = 0; r < nr; ++r) {
-      if (match[r] < 0) continue;
-      const double d1 = Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]);
-      for (int k = 0; k < nd; ++k) {
-        if (k == match[r]) continue;
-        const double dk = Dist({D[k].u_px, D[k].v_px}, pred[r]);
-        if (dk >= gate[r]) continue;
-        if (owner[k] < 0) {
-          if (dk < d1 + opt.ambiguity_margin_px && !taken[v][k]) ambiguous[r] = true;
-        } else {
-          const int r2 = owner[k];
-          const double d2 = Dist({D[k].u_px, D[k].v_px}, pred[r2]);
-          const double swapped = dk + Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r2]);
-          if (swapped < d1 + d2 + opt.ambiguity_margin_px) ambiguous[r] = ambiguous[r2] = true;
-        }
-      }
-    }
-    // 5. Statuses.
-    for (int r = 0; r < nr; ++r) {
-      const int m = rows[r];
-      TrackState& s = st[v][m];
-      if (match[r] >= 0) {
-        const Detection& d = D[match[r]];
-        const cv::Point2d p(d.u_px, d.v_px);
-        TrackStatus status = TrackStatus::kTracked;
-        const bool far_cv = Dist(p, pred[r]) > opt.jump_px;
-        const bool far_flow = !flow[r] || Dist(p, *flow[r]) > 0.5 * opt.jump_px;
-        if (d.partial) status = TrackStatus::kPartial;
-        if (far_cv && far_flow) status = TrackStatus::kJumped;
-        if (ambiguous[r]) {
-          status = TrackStatus::kAmbiguous;
-          // Rig, mirror view: which of two close dots this track follows decides its pairing
-          // with the front; doubt it until a frame settles it (ReviewDoubts).
-          if (rig && v != front) s.doubt = true;
-        }
-        if (sudden) status = TrackStatus::kJumped;
-        Observe(s, p, &d, status);
-        continue;
-      }
-      const cv::Point2d p = flow[r] ? *flow[r] : pred[r];
-      const bool faded = s.last_partial || (s.ref_area > 0 && s.last_area < 0.5 * s.ref_area);
-      if (!Inside(v, p) || faded) {
-        s.status = TrackStatus::kOccluded;
-        s.active = false;
-        s.pos = p;
-        continue;
-      }
-      ++s.misses;
-      if (s.misses <= opt.max_predicted_frames) {
-        s.status = TrackStatus::kPredicted;
-        s.pos = p;
-      } else {
-        s.status = TrackStatus::kLost;
-        s.active = false;
-      }
-    }
-  }
+  for (int v = 0; v < NumViews(); ++v) TrackView(v, dets[v], frame, tracks, taken[v], wrote[v], &rep);
   if (rep.sudden_motion) {
-    // One view moved suddenly: the whole frame did (the views are one exposure). Nothing of it
-    // is trusted, nothing is re-acquired; the pass stops here for a person.
-    for (int v = 0; v < NumViews(); ++v)
-      for (int m = 0; m < NumMarkers(); ++m) {
-        TrackState& s = st[v][m];
-        if (!s.exists || wrote[v][m] == 2) continue;
-        if (s.active && s.status != TrackStatus::kPredicted) s.status = TrackStatus::kJumped;
-        Write(tracks, frame, v, m, &rep);
-      }
+    FlagSuddenFrame(frame, tracks, wrote, &rep);
     return rep;
   }
   CrossViewCheck(frame, tracks);
   RelieveJumps(frame);
-  // 6. Re-acquisition of inactive tracks: at the projection of the marker's 3D position (rig),
-  // or near the last position (no rig, flagged jumped).
-  for (int v = 0; v < NumViews(); ++v) {
-    const auto& D = dets[v];
-    const int nd = static_cast<int>(D.size());
-    for (int m = 0; m < NumMarkers(); ++m) {
-      TrackState& s = st[v][m];
-      if (!s.exists || s.active || !s.editable || wrote[v][m] == 2) continue;
-      // Only a position this frame's other views support (not a stale one) may re-acquire.
-      const bool fresh = rig && ((std::abs(X_frame[m] - frame) <= 10 && st[front][m].active &&
-                                  v != front && IsObserved(st[front][m].status)) ||
-                                 (v == front && X_frame[m] == frame));  // from >= 2 mirrors
-      std::optional<cv::Point2d> target = fresh ? ProjectMarker(v, m) : std::nullopt;
-      // A position triangulated this frame projects to within a pixel; an older one moved
-      // along the front ray may be a few pixels off.
-      double radius = X_frame[m] == frame ? std::min(2.0, opt.reacquire_rig_px)
-                                          : opt.reacquire_rig_px;
-      TrackStatus status = TrackStatus::kTracked;
-      if (!target) {
-        if (rig) continue;
-        if (!s.known || opt.reacquire_px <= 0) continue;
-        target = s.pos;
-        radius = opt.reacquire_px;
-        status = TrackStatus::kJumped;
-      }
-      if (!Inside(v, *target)) continue;
-      int best = -1, count = 0;
-      double bd = 1e18;
-      for (int j = 0; j < nd; ++j) {
-        if (taken[v][j]) continue;
-        const double d = Dist({D[j].u_px, D[j].v_px}, *target);
-        if (d < 2 * radius) ++count;
-        if (d < radius && d < bd) {
-          bd = d;
-          best = j;
-        }
-      }
-      if (best < 0) continue;
-      if (fresh && v != front) {
-        auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
-                                   {st[front][m].pos, {D[best].u_px, D[best].v_px}});
-        if (!t || t->max_error_px > opt.consistency_tol_px) continue;
-        // The dot of a neighbour near the projection lies off the marker's own depth.
-        if ((t->point_mm - *X[m]).norm() > 0.5 * opt.entering_depth_tol_mm) continue;
-      }
-      if (count > 1) status = TrackStatus::kAmbiguous;
-      if (D[best].partial && status == TrackStatus::kTracked) status = TrackStatus::kPartial;
-      taken[v][best] = true;
-      s.active = false;  // no velocity across the gap
-      s.doubt = false;   // found where the trusted 3D position says
-      Observe(s, {D[best].u_px, D[best].v_px}, &D[best], status);
-      s.ref_area = s.ref_area > 0 ? s.ref_area : D[best].area_px;
-    }
-    // Rig: front-tracked markers entering a mirror view; markers coming back into the front
-    // (they turned away, or were seen in a mirror only at the neutral frame), from each mirror
-    // view in turn.
-    if (rig && v != front) PairEntering(front, v, D, &taken[v], wrote[v], frame);
-    if (rig && v == front)
-      for (int w = 0; w < NumViews(); ++w)
-        if (w != front) PairEntering(w, front, D, &taken[v], wrote[v], frame);
-    for (int j = 0; j < nd; ++j)
-      if (!taken[v][j]) ++rep.unassigned_detections;
-  }
+  for (int v = 0; v < NumViews(); ++v) ReacquireView(v, dets[v], frame, taken[v], wrote[v], &rep);
   ReviewDoubts(dets, frame);
   for (int v = 0; v < NumViews(); ++v)
     for (int m = 0; m < NumMarkers(); ++m)
       if (st[v][m].exists && wrote[v][m] != 2) Write(tracks, frame, v, m, &rep);
   return rep;
+}
+
+void Tracker::Impl::TrackView(int v, const std::vector<Detection>& D, int frame, Tracks2D* tracks,
+                              std::vector<bool>& taken, std::vector<char>& wrote,
+                              TrackFrameReport* rep) {
+  const int nd = static_cast<int>(D.size());
+  taken.assign(nd, false);
+  ViewDetections vd{D, taken, nd};
+  ViewRows r;
+  r.rows = HoldFixed(v, vd, frame, tracks, wrote);
+  r.nr = static_cast<int>(r.rows.size());
+  Predict(v, r);
+  std::vector<int> all(r.nr);
+  for (int i = 0; i < r.nr; ++i) all[i] = i;
+  r.match = vd.Assign(r.pred, r.gate, all);
+  r.sudden = SuddenMotion(v, vd, r);
+  if (r.sudden) rep->sudden_motion = true;
+  FlowReassign(v, vd, r);
+  for (int i = 0; i < r.nr; ++i)
+    if (r.match[i] >= 0) taken[r.match[i]] = true;
+  FlagAmbiguous(vd, r);
+  SetStatuses(v, vd, r);
+}
+
+// 1. Fixed observations: tracks we may not write, and the operator's keyframes. Returns the
+// other active tracks (the rows to follow).
+std::vector<int> Tracker::Impl::HoldFixed(int v, ViewDetections& vd, int frame,
+                                          Tracks2D* tracks, std::vector<char>& wrote) {
+  const auto& D = vd.D;
+  const std::string& vn = layout.views[v].name;
+  std::vector<int> rows;
+  for (int m = 0; m < NumMarkers(); ++m) {
+    TrackState& s = st[v][m];
+    if (!s.exists) continue;
+    const Observation* o = tracks->Find(frame, vn, labels[m]);
+    if (!s.editable || (o && o->status == TrackStatus::kManual)) {
+      if (o && HasPosition(o->status)) {
+        const cv::Point2d p(o->u_px, o->v_px);
+        const int j = vd.NearestFree(p, 2.0, nullptr);
+        if (j >= 0) vd.taken[j] = true;
+        Observe(s, p, j >= 0 ? &D[j] : nullptr, o->status);
+      } else if (o) {
+        s.status = o->status;
+        s.active = false;
+      }
+      wrote[m] = 2;  // fixed: not rewritten
+      continue;
+    }
+    if (s.active) rows.push_back(m);
+  }
+  return rows;
+}
+
+// 2. Constant-velocity prediction, and its gate (the assignment follows in TrackView).
+void Tracker::Impl::Predict(int v, ViewRows& r) const {
+  const int nr = r.nr;
+  std::vector<cv::Point2d>& pred = r.pred;
+  std::vector<double>& gate = r.gate;
+  pred.resize(nr);
+  gate.resize(nr);
+  for (int i = 0; i < nr; ++i) {
+    const TrackState& s = st[v][r.rows[i]];
+    pred[i] = s.pos + (s.vel_valid ? s.vel : cv::Point2d(0, 0));
+    const double speed = s.vel_valid ? std::hypot(s.vel.x, s.vel.y) : 0.0;
+    gate[i] = std::min(opt.max_gate_px, opt.gate_px + opt.gate_speed_factor * speed);
+  }
+}
+
+// Sudden motion (a dropped stretch of video, a jerk of the head): when most tracks of the
+// view find nothing near their constant-velocity prediction, nearest-neighbour assignment
+// can land on the neighbouring dots. Such a frame is flagged whole (jumped) and the pass
+// stops there for a person, instead of guessing.
+bool Tracker::Impl::SuddenMotion(int v, const ViewDetections& vd, const ViewRows& rv) const {
+  const auto& D = vd.D;
+  const int nr = rv.nr;
+  const std::vector<int>& rows = rv.rows;
+  const std::vector<int>& match = rv.match;
+  const std::vector<cv::Point2d>& pred = rv.pred;
+  bool sudden = false;
+  if (nr >= opt.sudden_min_tracks) {
+    int far = 0, counted = 0;
+    for (int r = 0; r < nr; ++r) {
+      if (!st[v][rows[r]].vel_valid) continue;  // no motion model yet: nothing to test
+      if (match[r] < 0 && !Inside(v, pred[r])) continue;  // leaving the view: expected
+      ++counted;
+      if (match[r] < 0 || Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]) > opt.jump_px)
+        ++far;
+    }
+    sudden = counted >= opt.sudden_min_tracks && far > opt.sudden_fraction * counted;
+  }
+  return sudden;
+}
+
+// 3. Optical flow for the rows that found nothing or something far from the prediction.
+void Tracker::Impl::FlowReassign(int v, ViewDetections& vd, ViewRows& rv) {
+  const auto& D = vd.D;
+  const int nd = vd.nd;
+  const int nr = rv.nr;
+  const std::vector<int>& rows = rv.rows;
+  std::vector<int>& match = rv.match;
+  std::vector<cv::Point2d>& pred = rv.pred;
+  const std::vector<double>& gate = rv.gate;
+  std::vector<int> need;
+  for (int r = 0; r < nr; ++r) {
+    if (match[r] < 0 || Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]) > opt.jump_px)
+      need.push_back(r);
+  }
+  std::vector<std::optional<cv::Point2d>>& flow = rv.flow;
+  flow.resize(nr);
+  if (!need.empty() && opt.optical_flow) {
+    std::vector<cv::Point2d> from;
+    for (int r : need) from.push_back(st[v][rows[r]].pos);
+    auto f = Flow(from);
+    for (size_t k = 0; k < need.size(); ++k) flow[need[k]] = f[k];
+    // Re-assign those rows around their flow prediction, among detections the others left.
+    std::vector<bool> held(nd, false);
+    for (int r = 0; r < nr; ++r)
+      if (match[r] >= 0 && std::find(need.begin(), need.end(), r) == need.end()) held[match[r]] = true;
+    std::vector<int> sub;
+    std::vector<cv::Point2d> p2 = pred;
+    std::vector<double> g2 = gate;
+    for (int r : need)
+      if (flow[r]) {
+        sub.push_back(r);
+        p2[r] = *flow[r];
+        g2[r] = std::max(3.0, 0.5 * opt.gate_px);
+      }
+    if (!sub.empty()) {
+      for (int j = 0; j < nd; ++j) if (held[j]) vd.taken[j] = true;
+      std::vector<int> m2 = vd.Assign(p2, g2, sub);
+      for (int j = 0; j < nd; ++j) if (held[j]) vd.taken[j] = false;
+      for (size_t k = 0; k < sub.size(); ++k) {
+        const int r = sub[k];
+        if (m2[k] >= 0) {
+          match[r] = m2[k];
+          pred[r] = *flow[r];  // the flow prediction explains it: not a jump
+        }
+      }
+      // Two rows must not share a detection after the re-assignment.
+      std::vector<int> owner(nd, -1);
+      for (int r = 0; r < nr; ++r) {
+        if (match[r] < 0) continue;
+        if (owner[match[r]] >= 0) {
+          const int o = owner[match[r]];
+          const bool keep_o = std::find(sub.begin(), sub.end(), o) == sub.end();
+          if (keep_o) match[r] = -1; else { match[o] = -1; owner[match[r]] = r; }
+        } else {
+          owner[match[r]] = r;
+        }
+      }
+    }
+  }
+}
+
+// 4. Ambiguity: an unclaimed second candidate or a nearly-as-good swap.
+void Tracker::Impl::FlagAmbiguous(const ViewDetections& vd, ViewRows& rv) const {
+  const auto& D = vd.D;
+  const int nd = vd.nd;
+  const int nr = rv.nr;
+  const std::vector<int>& match = rv.match;
+  const std::vector<cv::Point2d>& pred = rv.pred;
+  const std::vector<double>& gate = rv.gate;
+  std::vector<bool>& ambiguous = rv.ambiguous;
+  ambiguous.assign(nr, false);
+  std::vector<int> owner(nd, -1);
+  for (int r = 0; r < nr; ++r) if (match[r] >= 0) owner[match[r]] = r;
+  for (int r = 0; r < nr; ++r) {
+    if (match[r] < 0) continue;
+    const double d1 = Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r]);
+    for (int k = 0; k < nd; ++k) {
+      if (k == match[r]) continue;
+      const double dk = Dist({D[k].u_px, D[k].v_px}, pred[r]);
+      if (dk >= gate[r]) continue;
+      if (owner[k] < 0) {
+        if (dk < d1 + opt.ambiguity_margin_px && !vd.taken[k]) ambiguous[r] = true;
+      } else {
+        const int r2 = owner[k];
+        const double d2 = Dist({D[k].u_px, D[k].v_px}, pred[r2]);
+        const double swapped = dk + Dist({D[match[r]].u_px, D[match[r]].v_px}, pred[r2]);
+        if (swapped < d1 + d2 + opt.ambiguity_margin_px) ambiguous[r] = ambiguous[r2] = true;
+      }
+    }
+  }
+}
+
+// 5. Statuses.
+void Tracker::Impl::SetStatuses(int v, const ViewDetections& vd, const ViewRows& rv) {
+  const auto& D = vd.D;
+  const int nr = rv.nr;
+  const std::vector<int>& rows = rv.rows;
+  const std::vector<int>& match = rv.match;
+  const std::vector<cv::Point2d>& pred = rv.pred;
+  const std::vector<std::optional<cv::Point2d>>& flow = rv.flow;
+  const std::vector<bool>& ambiguous = rv.ambiguous;
+  const bool sudden = rv.sudden;
+  for (int r = 0; r < nr; ++r) {
+    const int m = rows[r];
+    TrackState& s = st[v][m];
+    if (match[r] >= 0) {
+      const Detection& d = D[match[r]];
+      const cv::Point2d p(d.u_px, d.v_px);
+      TrackStatus status = TrackStatus::kTracked;
+      const bool far_cv = Dist(p, pred[r]) > opt.jump_px;
+      const bool far_flow = !flow[r] || Dist(p, *flow[r]) > 0.5 * opt.jump_px;
+      if (d.partial) status = TrackStatus::kPartial;
+      if (far_cv && far_flow) status = TrackStatus::kJumped;
+      if (ambiguous[r]) {
+        status = TrackStatus::kAmbiguous;
+        // Rig, mirror view: which of two close dots this track follows decides its pairing
+        // with the front; doubt it until a frame settles it (ReviewDoubts).
+        if (rig && v != front) s.doubt = true;
+      }
+      if (sudden) status = TrackStatus::kJumped;
+      Observe(s, p, &d, status);
+      continue;
+    }
+    const cv::Point2d p = flow[r] ? *flow[r] : pred[r];
+    const bool faded = s.last_partial || (s.ref_area > 0 && s.last_area < 0.5 * s.ref_area);
+    if (!Inside(v, p) || faded) {
+      s.status = TrackStatus::kOccluded;
+      s.active = false;
+      s.pos = p;
+      continue;
+    }
+    ++s.misses;
+    if (s.misses <= opt.max_predicted_frames) {
+      s.status = TrackStatus::kPredicted;
+      s.pos = p;
+    } else {
+      s.status = TrackStatus::kLost;
+      s.active = false;
+    }
+  }
+}
+
+// One view moved suddenly: the whole frame did (the views are one exposure). Nothing of it
+// is trusted, nothing is re-acquired; the pass stops here for a person.
+void Tracker::Impl::FlagSuddenFrame(int frame, Tracks2D* tracks,
+                                    const std::vector<std::vector<char>>& wrote,
+                                    TrackFrameReport* rep) {
+  for (int v = 0; v < NumViews(); ++v)
+    for (int m = 0; m < NumMarkers(); ++m) {
+      TrackState& s = st[v][m];
+      if (!s.exists || wrote[v][m] == 2) continue;
+      if (s.active && s.status != TrackStatus::kPredicted) s.status = TrackStatus::kJumped;
+      Write(tracks, frame, v, m, rep);
+    }
+}
+
+void Tracker::Impl::ReacquireView(int v, const std::vector<Detection>& D, int frame,
+                                  std::vector<bool>& taken, const std::vector<char>& wrote,
+                                  TrackFrameReport* rep) {
+  const int nd = static_cast<int>(D.size());
+  ViewDetections vd{D, taken, nd};
+  Reacquire(v, vd, frame, wrote);
+  // Rig: front-tracked markers entering a mirror view; markers coming back into the front
+  // (they turned away, or were seen in a mirror only at the neutral frame), from each mirror
+  // view in turn.
+  if (rig && v != front) PairEntering(front, v, D, &taken, wrote, frame);
+  if (rig && v == front)
+    for (int w = 0; w < NumViews(); ++w)
+      if (w != front) PairEntering(w, front, D, &taken, wrote, frame);
+  for (int j = 0; j < nd; ++j)
+    if (!taken[j]) ++rep->unassigned_detections;
+}
+
+// 6. Re-acquisition of inactive tracks: at the projection of the marker's 3D position (rig),
+// or near the last position (no rig, flagged jumped).
+void Tracker::Impl::Reacquire(int v, ViewDetections& vd, int frame,
+                              const std::vector<char>& wrote) {
+  const auto& D = vd.D;
+  const int nd = vd.nd;
+  for (int m = 0; m < NumMarkers(); ++m) {
+    TrackState& s = st[v][m];
+    if (!s.exists || s.active || !s.editable || wrote[m] == 2) continue;
+    // Only a position this frame's other views support (not a stale one) may re-acquire.
+    const bool fresh = rig && ((std::abs(X_frame[m] - frame) <= 10 && st[front][m].active &&
+                                v != front && IsObserved(st[front][m].status)) ||
+                               (v == front && X_frame[m] == frame));  // from >= 2 mirrors
+    std::optional<cv::Point2d> target = fresh ? ProjectMarker(v, m) : std::nullopt;
+    // A position triangulated this frame projects to within a pixel; an older one moved
+    // along the front ray may be a few pixels off.
+    double radius = X_frame[m] == frame ? std::min(2.0, opt.reacquire_rig_px)
+                                        : opt.reacquire_rig_px;
+    TrackStatus status = TrackStatus::kTracked;
+    if (!target) {
+      if (rig) continue;
+      if (!s.known || opt.reacquire_px <= 0) continue;
+      target = s.pos;
+      radius = opt.reacquire_px;
+      status = TrackStatus::kJumped;
+    }
+    if (!Inside(v, *target)) continue;
+    int best = -1, count = 0;
+    double bd = 1e18;
+    for (int j = 0; j < nd; ++j) {
+      if (vd.taken[j]) continue;
+      const double d = Dist({D[j].u_px, D[j].v_px}, *target);
+      if (d < 2 * radius) ++count;
+      if (d < radius && d < bd) {
+        bd = d;
+        best = j;
+      }
+    }
+    if (best < 0) continue;
+    if (fresh && v != front) {
+      auto t = TriangulatePixels(*rig, {rig_view[front], rig_view[v]},
+                                 {st[front][m].pos, {D[best].u_px, D[best].v_px}});
+      if (!t || t->max_error_px > opt.consistency_tol_px) continue;
+      // The dot of a neighbour near the projection lies off the marker's own depth.
+      if ((t->point_mm - *X[m]).norm() > 0.5 * opt.entering_depth_tol_mm) continue;
+    }
+    if (count > 1) status = TrackStatus::kAmbiguous;
+    if (D[best].partial && status == TrackStatus::kTracked) status = TrackStatus::kPartial;
+    vd.taken[best] = true;
+    s.active = false;  // no velocity across the gap
+    s.doubt = false;   // found where the trusted 3D position says
+    Observe(s, {D[best].u_px, D[best].v_px}, &D[best], status);
+    s.ref_area = s.ref_area > 0 ? s.ref_area : D[best].area_px;
+  }
 }
 
 void Tracker::Impl::PairEntering(int key_view, int to_view, const std::vector<Detection>& D,
