@@ -148,14 +148,61 @@ std::vector<FrameDetections> DetectTargets(FrameSource& source, const ViewLayout
   return all;
 }
 
-CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
-                               const ViewLayout& layout, const CalibrationOptions& options,
-                               const CalibrationProgress& progress) {
+namespace {
+
+// One calibration from detections to results, as the stages a person sees in its progress:
+// "intrinsics", "mirror planes", "frame poses", "adjustment", "covariance". The members are
+// what one stage hands to the next.
+struct RigCalibration {
+  RigCalibration(const std::vector<FrameDetections>& detections, const ViewLayout& layout,
+                 const CalibrationOptions& options, const CalibrationProgress& progress)
+      : detections(detections), layout(layout), options(options), progress(progress),
+        target(options.target), num_views(static_cast<int>(layout.views.size())) {}
+
+  void Report(const std::string& stage, int done, int total) const {
+    if (progress) progress(stage, done, total);
+  }
+
+  void CheckInput();
+  void Intrinsics();
+  void MirrorPlanes();
+  void FramePoses();
+  void Adjustment();
+  void Covariance();
+  void Results();
+
+  void MakeModels(bool direct_only, double max_rms_px);
+  void BuildProblem();
+  void KeepSolution();
+
+  const std::vector<FrameDetections>& detections;
+  const ViewLayout& layout;
+  const CalibrationOptions& options;
+  const CalibrationProgress& progress;
+  const TargetSpec& target;
+  const int num_views;
+
+  int front = -1;
+  CalibrationResult result;
+  std::vector<std::vector<int>> seen;  // per view, the frames that saw the board
+  CameraIntrinsics camera;
+  std::vector<std::vector<int>> symmetries;
+  std::vector<int> identity;
+  std::map<int, BoardPose> direct_pose;  // by frame
+  std::vector<std::optional<MirrorPlane>> planes;
+  std::vector<FrameModel> models;
+  std::set<int> dropped;
+  internal::BaOptions ba_options;
+  internal::BaProblem problem;
+  std::vector<int> obs_frame;      // frame of each observation
+  std::vector<int> pose_of_model;  // pose index of each model, -1 if dropped
+  internal::BaResult ba;
+};
+
+// The layout and options, and which frames saw the board in which view.
+void RigCalibration::CheckInput() {
   std::string why;
   Require(options.Check(&why), "calibration options", why);
-  const TargetSpec& target = options.target;
-  const int num_views = static_cast<int>(layout.views.size());
-  int front = -1;
   for (int v = 0; v < num_views; ++v) {
     if (!layout.views[v].mirror) {
       Require(front < 0, "layout", "calibration needs exactly one non-mirror (front) view");
@@ -173,8 +220,7 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
   }
 
   // Which frames saw the board in which view.
-  CalibrationResult result;
-  std::vector<std::vector<int>> seen(num_views);
+  seen.resize(num_views);
   for (const auto& fd : detections) {
     if (fd.views.empty()) result.frames_without_board.push_back(fd.frame);
     for (const auto& [v, det] : fd.views) seen[v].push_back(fd.frame);
@@ -191,25 +237,26 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
           "too few usable frames: the board is fully seen in view '" + layout.views[front].name +
               "' in " + std::to_string(seen[front].size()) + " frames (" + FrameList(seen[front]) +
               "), at least " + std::to_string(options.min_front_frames) + " are needed");
+}
 
-  // 1. Intrinsics and direct board poses.
+// 1. Intrinsics and direct board poses.
+void RigCalibration::Intrinsics() {
+  Report("intrinsics", 0, 1);
   std::vector<std::pair<const TargetDetection*, bool>> all_dets;
   for (const auto& fd : detections)
     for (const auto& [v, det] : fd.views) all_dets.emplace_back(&det, layout.views[v].mirror);
-  CameraIntrinsics camera = options.fix_intrinsics || all_dets.size() < 3
-                                ? options.known_intrinsics.value_or(CameraIntrinsics{})
-                                : InitialIntrinsics(all_dets, target, layout.image_size, options);
+  camera = options.fix_intrinsics || all_dets.size() < 3
+               ? options.known_intrinsics.value_or(CameraIntrinsics{})
+               : InitialIntrinsics(all_dets, target, layout.image_size, options);
   spdlog::debug("initial camera from {} boards: fx {:.2f} fy {:.2f} cx {:.2f} cy {:.2f}",
                 all_dets.size(), camera.fx, camera.fy, camera.cx, camera.cy);
   Require(camera.fx > 0, "calibration", "cannot start: too few front-view boards and no --intrinsics");
-  if (progress) progress("initialising", 1, 3);
 
-  const std::vector<std::vector<int>> symmetries =
-      target.kind == TargetSpec::Kind::kChessboard ? target.GridSymmetries()
-                                                   : std::vector<std::vector<int>>{IdentityPerm(target)};
-  const std::vector<int> identity = IdentityPerm(target);
+  symmetries = target.kind == TargetSpec::Kind::kChessboard
+                   ? target.GridSymmetries()
+                   : std::vector<std::vector<int>>{IdentityPerm(target)};
+  identity = IdentityPerm(target);
 
-  std::map<int, BoardPose> direct_pose;  // by frame
   std::vector<Eigen::Vector3d> board_normals;
   for (const auto& fd : detections) {
     if (auto it = fd.views.find(front); it != fd.views.end()) {
@@ -229,9 +276,15 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
                 "' are nearly parallel (orientations differ by at most " +
                 std::to_string(tilt_spread).substr(0, 4) + " deg); tilt the board between frames");
   }
+  Report("intrinsics", 1, 1);
+}
 
-  // 2. Mirror planes from direct/mirrored pose pairs, robust over frames.
-  std::vector<std::optional<MirrorPlane>> planes(num_views);
+// 2. Mirror planes from direct/mirrored pose pairs, robust over frames.
+void RigCalibration::MirrorPlanes() {
+  int num_mirrors = 0, mirrors_done = 0;
+  for (int v = 0; v < num_views; ++v) num_mirrors += layout.views[v].mirror ? 1 : 0;
+  Report("mirror planes", 0, num_mirrors);
+  planes.resize(num_views);
   for (int v = 0; v < num_views; ++v) {
     if (!layout.views[v].mirror) continue;
     std::vector<MirrorPlane> candidates;
@@ -259,139 +312,144 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
     spdlog::debug("view {}: initial plane n=({:.4f},{:.4f},{:.4f}) d={:.1f} mm from {}/{} frames",
                   layout.views[v].name, planes[v]->normal.x(), planes[v]->normal.y(),
                   planes[v]->normal.z(), planes[v]->d_mm, inliers, candidates.size());
+    Report("mirror planes", ++mirrors_done, num_mirrors);
   }
-  if (progress) progress("initialising", 2, 3);
+}
 
-  // 3. Per frame: a reference pose and, for every other view, the corner labelling that
-  // agrees with it through the mirror planes. Views that disagree badly with the current model
-  // (a wrong detection, or a model still far off) are left out until the model improves.
-  std::vector<FrameModel> models;
-  auto make_models = [&](bool direct_only, double max_rms_px) {
-    models.clear();
-    for (const auto& fd : detections) {
-      if (fd.views.empty()) continue;
-      FrameModel model;
-      model.frame = fd.frame;
-      int reference = -1;
-      if (auto it = fd.views.find(front); it != fd.views.end()) {
-        if (auto pose = internal::PoseFromDirectView(it->second, identity, target, camera)) {
-          model.pose = *pose;
-          reference = front;
-        }
+// 3. Per frame: a reference pose and, for every other view, the corner labelling that
+// agrees with it through the mirror planes. Views that disagree badly with the current model
+// (a wrong detection, or a model still far off) are left out until the model improves.
+void RigCalibration::MakeModels(bool direct_only, double max_rms_px) {
+  models.clear();
+  for (const auto& fd : detections) {
+    if (fd.views.empty()) continue;
+    FrameModel model;
+    model.frame = fd.frame;
+    int reference = -1;
+    if (auto it = fd.views.find(front); it != fd.views.end()) {
+      if (auto pose = internal::PoseFromDirectView(it->second, identity, target, camera)) {
+        model.pose = *pose;
+        reference = front;
       }
-      if (reference < 0 && !direct_only) {
-        for (const auto& [v, det] : fd.views) {
-          if (!layout.views[v].mirror) continue;
-          if (auto mp = internal::PoseFromMirrorView(det, identity, target, camera)) {
-            model.pose = internal::DirectPoseFromMirrored(*mp, *planes[v]);
-            reference = v;
-            break;
-          }
-        }
-      }
-      if (reference < 0) continue;
-      if (!model.pose.R.allFinite() || !model.pose.t.allFinite()) {
-        spdlog::warn("frame {}: no valid starting pose (reference view {})", fd.frame, reference);
-        continue;
-      }
-      for (const auto& [v, det] : fd.views) {
-        const MirrorPlane* plane = layout.views[v].mirror ? &*planes[v] : nullptr;
-        double best_rms = 1e18;
-        const std::vector<int>* best_perm = &identity;
-        if (v != reference) {
-          for (const auto& perm : symmetries) {
-            const double rms = internal::ReprojectionRms(det, perm, target, camera, model.pose, plane);
-            if (rms < best_rms) {
-              best_rms = rms;
-              best_perm = &perm;
-            }
-          }
-          if (best_rms > max_rms_px) {
-            spdlog::debug("frame {} view {}: left out for now (RMS {:.1f} px against the model)",
-                          fd.frame, layout.views[v].name, best_rms);
-            continue;
-          }
-        }
-        model.views.push_back({v, &det, *best_perm});
-      }
-      models.push_back(std::move(model));
     }
-  };
+    if (reference < 0 && !direct_only) {
+      for (const auto& [v, det] : fd.views) {
+        if (!layout.views[v].mirror) continue;
+        if (auto mp = internal::PoseFromMirrorView(det, identity, target, camera)) {
+          model.pose = internal::DirectPoseFromMirrored(*mp, *planes[v]);
+          reference = v;
+          break;
+        }
+      }
+    }
+    if (reference < 0) continue;
+    if (!model.pose.R.allFinite() || !model.pose.t.allFinite()) {
+      spdlog::warn("frame {}: no valid starting pose (reference view {})", fd.frame, reference);
+      continue;
+    }
+    for (const auto& [v, det] : fd.views) {
+      const MirrorPlane* plane = layout.views[v].mirror ? &*planes[v] : nullptr;
+      double best_rms = 1e18;
+      const std::vector<int>* best_perm = &identity;
+      if (v != reference) {
+        for (const auto& perm : symmetries) {
+          const double rms = internal::ReprojectionRms(det, perm, target, camera, model.pose, plane);
+          if (rms < best_rms) {
+            best_rms = rms;
+            best_perm = &perm;
+          }
+        }
+        if (best_rms > max_rms_px) {
+          spdlog::debug("frame {} view {}: left out for now (RMS {:.1f} px against the model)",
+                        fd.frame, layout.views[v].name, best_rms);
+          continue;
+        }
+      }
+      model.views.push_back({v, &det, *best_perm});
+    }
+    models.push_back(std::move(model));
+  }
+}
 
-  // 4. Joint adjustment, dropping outlier frames and adjusting again.
-  std::set<int> dropped;
-  internal::BaOptions ba_options;
+void RigCalibration::BuildProblem() {
+  problem = {};
+  obs_frame.clear();
+  problem.intrinsics = camera.Packed();
+  problem.view_is_mirror.resize(num_views);
+  problem.planes.resize(num_views);
+  for (int v = 0; v < num_views; ++v) {
+    problem.view_is_mirror[v] = layout.views[v].mirror;
+    if (planes[v])
+      problem.planes[v] = {planes[v]->normal.x(), planes[v]->normal.y(), planes[v]->normal.z(),
+                           planes[v]->d_mm};
+  }
+  pose_of_model.assign(models.size(), -1);
+  for (size_t mi = 0; mi < models.size(); ++mi) {
+    const FrameModel& m = models[mi];
+    if (dropped.count(m.frame)) continue;
+    pose_of_model[mi] = static_cast<int>(problem.poses.size());
+    const Eigen::AngleAxisd aa(m.pose.R);
+    const Eigen::Vector3d r = aa.angle() * aa.axis();
+    const int pose_index = pose_of_model[mi];
+    problem.poses.push_back({r.x(), r.y(), r.z(), m.pose.t.x(), m.pose.t.y(), m.pose.t.z()});
+    for (const auto& set : m.views) {
+      for (size_t i = 0; i < set.det->ids.size(); ++i) {
+        problem.observations.push_back({pose_index, set.view,
+                                        target.CornerPosition(set.perm[set.det->ids[i]]),
+                                        {set.det->px[i].x, set.det->px[i].y}});
+        obs_frame.push_back(m.frame);
+      }
+    }
+  }
+  Require(!problem.poses.empty(), "calibration", "every frame was dropped as an outlier");
+}
+
+void RigCalibration::KeepSolution() {
+  camera = CameraIntrinsics::FromPacked(problem.intrinsics.data());
+  for (int v = 0; v < num_views; ++v) {
+    if (!planes[v]) continue;
+    const auto& q = problem.planes[v];
+    planes[v] = MirrorPlane{Eigen::Vector3d(q[0], q[1], q[2]), q[3]};
+  }
+  for (size_t mi = 0; mi < models.size(); ++mi) {
+    if (pose_of_model[mi] < 0) continue;
+    const auto& p = problem.poses[pose_of_model[mi]];
+    const Eigen::Vector3d r(p[0], p[1], p[2]);
+    models[mi].pose.R = r.norm() > 0 ? Eigen::AngleAxisd(r.norm(), r.normalized()).toRotationMatrix()
+                                     : Eigen::Matrix3d::Identity();
+    models[mi].pose.t = {p[3], p[4], p[5]};
+  }
+}
+
+// Stage A: frames with a direct view only, to settle intrinsics and planes; then every
+// frame re-initialised from the refined model.
+void RigCalibration::FramePoses() {
+  Report("frame poses", 0, 2);
   ba_options.fix_intrinsics = options.fix_intrinsics;
   ba_options.fix_distortion = options.fix_distortion;
   ba_options.fix_k3 = options.fix_k3;
   ba_options.huber_px = options.huber_px;
   ba_options.compute_covariance = false;
-  internal::BaProblem problem;
-  std::vector<int> obs_frame;      // frame of each observation
-  std::vector<int> pose_of_model;  // pose index of each model, -1 if dropped
-  auto build_problem = [&] {
-    problem = {};
-    obs_frame.clear();
-    problem.intrinsics = camera.Packed();
-    problem.view_is_mirror.resize(num_views);
-    problem.planes.resize(num_views);
-    for (int v = 0; v < num_views; ++v) {
-      problem.view_is_mirror[v] = layout.views[v].mirror;
-      if (planes[v])
-        problem.planes[v] = {planes[v]->normal.x(), planes[v]->normal.y(), planes[v]->normal.z(),
-                             planes[v]->d_mm};
-    }
-    pose_of_model.assign(models.size(), -1);
-    for (size_t mi = 0; mi < models.size(); ++mi) {
-      const FrameModel& m = models[mi];
-      if (dropped.count(m.frame)) continue;
-      pose_of_model[mi] = static_cast<int>(problem.poses.size());
-      const Eigen::AngleAxisd aa(m.pose.R);
-      const Eigen::Vector3d r = aa.angle() * aa.axis();
-      const int pose_index = pose_of_model[mi];
-      problem.poses.push_back({r.x(), r.y(), r.z(), m.pose.t.x(), m.pose.t.y(), m.pose.t.z()});
-      for (const auto& set : m.views) {
-        for (size_t i = 0; i < set.det->ids.size(); ++i) {
-          problem.observations.push_back({pose_index, set.view,
-                                          target.CornerPosition(set.perm[set.det->ids[i]]),
-                                          {set.det->px[i].x, set.det->px[i].y}});
-          obs_frame.push_back(m.frame);
-        }
-      }
-    }
-    Require(!problem.poses.empty(), "calibration", "every frame was dropped as an outlier");
-  };
-  auto keep_solution = [&] {
-    camera = CameraIntrinsics::FromPacked(problem.intrinsics.data());
-    for (int v = 0; v < num_views; ++v) {
-      if (!planes[v]) continue;
-      const auto& q = problem.planes[v];
-      planes[v] = MirrorPlane{Eigen::Vector3d(q[0], q[1], q[2]), q[3]};
-    }
-    for (size_t mi = 0; mi < models.size(); ++mi) {
-      if (pose_of_model[mi] < 0) continue;
-      const auto& p = problem.poses[pose_of_model[mi]];
-      const Eigen::Vector3d r(p[0], p[1], p[2]);
-      models[mi].pose.R = r.norm() > 0 ? Eigen::AngleAxisd(r.norm(), r.normalized()).toRotationMatrix()
-                                       : Eigen::Matrix3d::Identity();
-      models[mi].pose.t = {p[3], p[4], p[5]};
-    }
-  };
-  // Stage A: frames with a direct view only, to settle intrinsics and planes; then every
-  // frame re-initialised from the refined model.
-  make_models(/*direct_only=*/true, /*max_rms_px=*/30.0);
-  build_problem();
-  internal::BaResult ba = internal::SolveBundleAdjustment(problem, ba_options);
-  keep_solution();
+  MakeModels(/*direct_only=*/true, /*max_rms_px=*/30.0);
+  BuildProblem();
+  ba = internal::SolveBundleAdjustment(problem, ba_options);
+  KeepSolution();
   spdlog::debug("stage A: {} (cost {:.3g} -> {:.3g})", ba.message, ba.initial_cost, ba.final_cost);
-  make_models(/*direct_only=*/false, /*max_rms_px=*/10.0);
+  Report("frame poses", 1, 2);
+  MakeModels(/*direct_only=*/false, /*max_rms_px=*/10.0);
+  Report("frame poses", 2, 2);
+}
 
+// 4. Joint adjustment, dropping outlier frames and adjusting again.
+void RigCalibration::Adjustment() {
   constexpr int kMaxRounds = 4;
+  Report("adjustment", 0, kMaxRounds + 1);
   for (int round = 0;; ++round) {
-    build_problem();
+    BuildProblem();
     ba_options.compute_covariance = false;
     ba = internal::SolveBundleAdjustment(problem, ba_options);
-    keep_solution();
+    KeepSolution();
+    Report("adjustment", round + 1, kMaxRounds + 1);
     if (round == kMaxRounds) break;
     Require(ba.usable, "calibration", "the adjustment failed: " + ba.message);
     // Per-frame RMS; frames far above the typical one are outliers.
@@ -420,14 +478,21 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
     }
     if (!changed) break;
   }
-  if (progress) progress("adjusting", 1, 1);
-  // Once more from the converged values, with the covariance.
-  build_problem();
+  Report("adjustment", kMaxRounds + 1, kMaxRounds + 1);
+}
+
+// Once more from the converged values, with the covariance.
+void RigCalibration::Covariance() {
+  Report("covariance", 0, 1);
+  BuildProblem();
   ba_options.compute_covariance = true;
   ba = internal::SolveBundleAdjustment(problem, ba_options);
   Require(ba.usable, "calibration", "the adjustment failed: " + ba.message);
+  Report("covariance", 1, 1);
+}
 
-  // 5. Results.
+// 5. Results.
+void RigCalibration::Results() {
   result.termination = ba.message;
   result.rig.image_size = layout.image_size;
   result.rig.camera = CameraIntrinsics::FromPacked(problem.intrinsics.data());
@@ -489,7 +554,22 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
       result.stddev[layout.views[v].name + ".d_mm"] = ba.d_stddev_mm[v];
     }
   }
-  return result;
+}
+
+}  // namespace
+
+CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
+                               const ViewLayout& layout, const CalibrationOptions& options,
+                               const CalibrationProgress& progress) {
+  RigCalibration c(detections, layout, options, progress);
+  c.CheckInput();
+  c.Intrinsics();
+  c.MirrorPlanes();
+  c.FramePoses();
+  c.Adjustment();
+  c.Covariance();
+  c.Results();
+  return std::move(c.result);
 }
 
 json CalibrationResult::ToJson() const {
