@@ -13,30 +13,11 @@ namespace mirrorcap {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-// Intrinsics from a rig.json-like file: {"camera":{fx,fy,cx,cy,dist}} (a rig.json or a
-// camera-only file from intrinsics-only mode), with the image size it was calibrated at.
-Rig LoadIntrinsicsRig(const fs::path& path) {
-  nlohmann::json j = ReadJsonFile(path);
-  Require(j.is_object() && j.contains("camera") && j["camera"].is_object(), path.string(),
-          "field 'camera' is missing");
-  nlohmann::json probe = {{"image_size", j.value("image_size", nlohmann::json::array({1, 1}))},
-                          {"camera", j["camera"]},
-                          {"views", {{{"name", "front"}, {"mirror", false}}}}};
-  return RigFromJson(probe, path.string());
-}
-
-}  // namespace
 
 bool CalibrateJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (input.empty()) return fail("--input: empty");
-  if (out.empty()) return fail("--out: empty");
-  if (fix_intrinsics && intrinsics.empty()) return fail("--fix-intrinsics: needs --intrinsics");
+  if (input.empty()) return FailCheck(why, "--input: empty");
+  if (out.empty()) return FailCheck(why, "--out: empty");
+  if (fix_intrinsics && intrinsics.empty()) return FailCheck(why, "--fix-intrinsics: needs --intrinsics");
   return true;
 }
 
@@ -51,16 +32,17 @@ CalibrateJobSummary RunCalibrateJob(const CalibrateJobOptions& o, JobContext& ct
   replay.allow_numbering_gaps = true;
   auto source = OpenReplay(o.input, replay);
   if (!o.intrinsics.empty()) {
-    const Rig cam = LoadIntrinsicsRig(o.intrinsics);
+    const IntrinsicsFile cam = LoadIntrinsicsFile(o.intrinsics);
     // A camera model from another image size does not describe these frames.
     const cv::Size size = source->FrameSize();
-    if (cam.image_size != cv::Size(1, 1))
-      Require(cam.image_size == size, o.intrinsics.string(),
-              "image_size " + std::to_string(cam.image_size.width) + "x" +
-                  std::to_string(cam.image_size.height) + " differs from the frames of " +
+    if (cam.image_size)
+      Require(*cam.image_size == size, o.intrinsics.string(),
+              "image_size " + std::to_string(cam.image_size->width) + "x" +
+                  std::to_string(cam.image_size->height) + " differs from the frames of " +
                   source->Describe() + " (" + std::to_string(size.width) + "x" +
                   std::to_string(size.height) + ")");
     options.known_intrinsics = cam.camera;
+    options.known_intrinsics_image_size = cam.image_size;
   }
   options.fix_intrinsics = o.fix_intrinsics;
   options.fix_distortion = o.fix_distortion;

@@ -3,6 +3,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 #include "mirrorcap/details/details_settings.h"
 #include "mirrorcap/details/session_input.h"
 #include "mirrorcap/details/transfer.h"
@@ -75,14 +76,10 @@ RatioSessionJobSummary RunRatioSessionJob(const RatioSessionJobOptions& o, JobCo
 }
 
 bool TransferSessionJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (session.empty()) return fail("--session: empty");
-  if (target_image.empty()) return fail("--target-image: empty");
-  if (target_points.empty()) return fail("--target-points: empty");
-  if (out.empty()) return fail("--out: empty");
+  if (session.empty()) return FailCheck(why, "--session: empty");
+  if (target_image.empty()) return FailCheck(why, "--target-image: empty");
+  if (target_points.empty()) return FailCheck(why, "--target-points: empty");
+  if (out.empty()) return FailCheck(why, "--out: empty");
   TransferJobOptions j = job;
   j.ratio.neutral_frame = 0;
   return j.Check(why);
@@ -95,7 +92,14 @@ TransferSessionJobSummary RunTransferSessionJob(const TransferSessionJobOptions&
   ctx.BeginStage("load", 1);
   // Checked first: OpenCV would print its own warning for a missing file.
   Require(fs::exists(o.target_image), o.target_image.string(), "target image not found");
-  const cv::Mat b = cv::imread(o.target_image.string(), cv::IMREAD_COLOR);
+  CheckImageHeaderSize(o.target_image, "target image");
+  cv::Mat b;
+  try {
+    b = cv::imread(o.target_image.string(), cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError(o.target_image.string() + ": cannot decode the target image (" +
+                     QuoteInput(e.err, 120) + ")");
+  }
   Require(!b.empty(), o.target_image.string(), "cannot read the target image");
   const MarkerSet points = LoadTargetPoints(o.target_points);
   DetailsSession s = LoadDetailsSession(o.session, o.input);

@@ -11,16 +11,12 @@ namespace mirrorcap {
 namespace fs = std::filesystem;
 
 bool ProcessJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (input.empty()) return fail("--input: empty");
-  if (layout.empty()) return fail("--layout: empty");
-  if (rig.empty()) return fail("--rig: empty (process needs a calibrated rig)");
-  if (out.empty()) return fail("--out: empty");
-  if (neutral_frame < 0) return fail("--neutral: negative");
-  if (every < 1) return fail("--every: must be >= 1");
+  if (input.empty()) return FailCheck(why, "--input: empty");
+  if (layout.empty()) return FailCheck(why, "--layout: empty");
+  if (rig.empty()) return FailCheck(why, "--rig: empty (process needs a calibrated rig)");
+  if (out.empty()) return FailCheck(why, "--out: empty");
+  if (neutral_frame < 0) return FailCheck(why, "--neutral: negative");
+  if (every < 1) return FailCheck(why, "--every: must be >= 1");
   return true;
 }
 

@@ -10,14 +10,10 @@ namespace mirrorcap {
 namespace fs = std::filesystem;
 
 bool ReconstructJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (session.empty()) return fail("--session: empty");
-  if (out.empty()) return fail("--out: empty");
-  if (!(smooth_hz >= 0)) return fail("--smooth: must be >= 0 Hz");
-  if (fill_gaps_max_frames < 0) return fail("--fill-gaps: must be >= 0 frames");
+  if (session.empty()) return FailCheck(why, "--session: empty");
+  if (out.empty()) return FailCheck(why, "--out: empty");
+  if (!(smooth_hz >= 0)) return FailCheck(why, "--smooth: must be >= 0 Hz");
+  if (fill_gaps_max_frames < 0) return FailCheck(why, "--fill-gaps: must be >= 0 frames");
   return true;
 }
 

@@ -9,17 +9,13 @@
 namespace mirrorcap {
 
 bool RecordJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (device.empty()) return fail("--device: empty");
-  if (max_frames < 0) return fail("--frames: negative");
-  if (!(max_seconds >= 0)) return fail("--seconds: negative");
-  if (max_frames > 0 && max_seconds > 0) return fail("--frames and --seconds: give one");
+  if (device.empty()) return FailCheck(why, "--device: empty");
+  if (max_frames < 0) return FailCheck(why, "--frames: negative");
+  if (!(max_seconds >= 0)) return FailCheck(why, "--seconds: negative");
+  if (max_frames > 0 && max_seconds > 0) return FailCheck(why, "--frames and --seconds: give one");
   std::string w;
-  if (!request.Check(&w)) return fail(w);
-  if (!recorder.Check(&w)) return fail(w);
+  if (!request.Check(&w)) return FailCheck(why, w);
+  if (!recorder.Check(&w)) return FailCheck(why, w);
   return true;
 }
 

@@ -26,23 +26,19 @@ JobTermination FromTrackTermination(TrackRunSummary::Termination t) {
 }  // namespace
 
 bool TrackJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (input.empty()) return fail("--input: empty (an image folder or a video file)");
-  if (layout.empty()) return fail("--layout: empty (layout.json)");
-  if (session.empty()) return fail("--session: empty (the session folder to write)");
-  if (from_frame < -1) return fail("--from: negative");
-  if (to_frame < -1) return fail("--to: negative");
-  if (neutral_frame < -1) return fail("--neutral: negative");
+  if (input.empty()) return FailCheck(why, "--input: empty (an image folder or a video file)");
+  if (layout.empty()) return FailCheck(why, "--layout: empty (layout.json)");
+  if (session.empty()) return FailCheck(why, "--session: empty (the session folder to write)");
+  if (from_frame < -1) return FailCheck(why, "--from: negative");
+  if (to_frame < -1) return FailCheck(why, "--to: negative");
+  if (neutral_frame < -1) return FailCheck(why, "--neutral: negative");
   try {
     ParseMarkerColor(marker_color, "--marker-color");
   } catch (const InputError& e) {
-    return fail(e.what());
+    return FailCheck(why, e.what());
   }
   std::string w;
-  if (!tracker.Check(&w)) return fail("tracker settings: " + w);
+  if (!tracker.Check(&w)) return FailCheck(why, "tracker settings: " + w);
   return true;
 }
 
@@ -116,13 +112,9 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& o, JobContext& ctx) {
 }
 
 bool RetrackJobOptions::Check(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (frame < 0) return fail("--frame: negative");
-  if (direction != 1 && direction != -1) return fail("--direction: must be forward or backward");
-  if (limit_frame < -1) return fail("--to: negative");
+  if (frame < 0) return FailCheck(why, "--frame: negative");
+  if (direction != 1 && direction != -1) return FailCheck(why, "--direction: must be forward or backward");
+  if (limit_frame < -1) return FailCheck(why, "--to: negative");
   return true;
 }
 

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/input_limits.h"
 
 namespace mirrorcap {
 
@@ -55,12 +56,9 @@ bool SameRow(const Observation& a, const Observation& b) {
   return a.status == b.status && a.u_px == b.u_px && a.v_px == b.v_px;
 }
 
-bool ValidLabel(const std::string& s) {
-  if (s.empty()) return false;
-  for (char c : s)
-    if (c == ',' || c == '"' || c == '\n' || c == '\r' || c == ' ' || c == '\t') return false;
-  return true;
-}
+// The same rule as tracks2d.csv's names (tracks.h IsValidTrackName: 1-64 bytes of UTF-8, no
+// comma, quote, space or control character), so an edit can never write an unreadable file.
+bool ValidLabel(const std::string& s) { return IsValidTrackName(s); }
 
 // Lower is better: which row survives a merge.
 int Rank(TrackStatus s) {
@@ -137,7 +135,7 @@ std::vector<std::string> LabelsFromJson(const json& j, const std::string& ctx) {
   std::vector<std::string> out;
   for (const json& e : j) {
     if (!e.is_string() || !ValidLabel(e.get<std::string>()))
-      throw InputError(ctx + ": bad label " + e.dump());
+      throw InputError(ctx + ": bad label " + QuoteInput(e.dump()));
     out.push_back(e.get<std::string>());
   }
   return out;
@@ -297,7 +295,7 @@ Edit CorrectionModel::Move(int frame, const std::string& view, const std::string
                            cv::Point2d px) {
   RequireMarker(marker);
   Require(frame >= 0, "frame " + std::to_string(frame), "negative frame");
-  Require(ValidLabel(view), "view '" + view + "'", "bad view name");
+  Require(ValidLabel(view), "view " + QuoteInput(view), "bad view name");
   Require(std::isfinite(px.x) && std::isfinite(px.y), "move " + marker, "non-finite position");
   Edit e;
   e.kind = EditKind::kMove;
@@ -311,8 +309,9 @@ Edit CorrectionModel::Move(int frame, const std::string& view, const std::string
 
 Edit CorrectionModel::Add(int frame, const std::string& view, const std::string& marker,
                           cv::Point2d px) {
-  Require(ValidLabel(marker), "marker '" + marker + "'", "bad label (empty, space or comma)");
-  Require(ValidLabel(view), "view '" + view + "'", "bad view name");
+  Require(ValidLabel(marker), "marker " + QuoteInput(marker),
+          "bad label (1-64 bytes, no space, comma, quote or control character)");
+  Require(ValidLabel(view), "view " + QuoteInput(view), "bad view name");
   Require(frame >= 0, "frame " + std::to_string(frame), "negative frame");
   Require(std::isfinite(px.x) && std::isfinite(px.y), "add " + marker, "non-finite position");
   const Observation* now = tracks_.Find(frame, view, marker);
@@ -361,7 +360,8 @@ Edit CorrectionModel::Delete(int frame, const std::string& view, const std::stri
 
 Edit CorrectionModel::Relabel(const std::string& from, const std::string& to) {
   RequireMarker(from);
-  Require(ValidLabel(to), "label '" + to + "'", "bad label (empty, space or comma)");
+  Require(ValidLabel(to), "label " + QuoteInput(to),
+          "bad label (1-64 bytes, no space, comma, quote or control character)");
   Require(std::find(labels_.begin(), labels_.end(), to) == labels_.end(), "label " + to,
           "already in use (merge the markers instead)");
   Edit e;
@@ -449,7 +449,7 @@ Edit CorrectionModel::MarkOccluded(int frame, const std::string& view,
                                    const std::string& marker) {
   RequireMarker(marker);
   Require(frame >= 0, "frame " + std::to_string(frame), "negative frame");
-  Require(ValidLabel(view), "view '" + view + "'", "bad view name");
+  Require(ValidLabel(view), "view " + QuoteInput(view), "bad view name");
   const Observation* now = tracks_.Find(frame, view, marker);
   if (now && now->status == TrackStatus::kOccluded) return {};
   Edit e;

@@ -15,6 +15,12 @@ class InputError : public std::runtime_error {
   explicit InputError(const std::string& message) : std::runtime_error(message) {}
 };
 
+// For Check(std::string* why) functions: stores `message` in *why (if given), returns false.
+inline bool FailCheck(std::string* why, const std::string& message) {
+  if (why) *why = message;
+  return false;
+}
+
 // Throws InputError("<context>: <message>") when `ok` is false.
 void Require(bool ok, const std::string& context, const std::string& message);
 
