@@ -1,6 +1,7 @@
 #include "mirrorcap/jobs/reconstruct_job.h"
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/tracking/session.h"
 #include "mirrorcap/trajectories/export.h"
 #include "mirrorcap/trajectories/postprocess.h"
 #include "mirrorcap/trajectories/session_input.h"
@@ -21,8 +22,7 @@ void RequireNotSessionInput(const fs::path& out, const fs::path& session_dir,
                             const std::string& option) {
   std::error_code ec;
   const fs::path o = fs::weakly_canonical(fs::absolute(out), ec);
-  for (const char* name : {"session.json", "layout.json", "rig.json", "tracks2d.csv",
-                           "tracks2d.base.csv", "history.json", "journal.jsonl"}) {
+  for (const std::string& name : SessionFileNames()) {
     const fs::path p = fs::weakly_canonical(fs::absolute(session_dir / name), ec);
     Require(o != p, option,
             out.string() + " is the session's own " + name + "; choose another output file");

@@ -188,6 +188,13 @@ bool SessionConfig::Check(std::string* why) const {
   return true;
 }
 
+const std::vector<std::string>& SessionFileNames() {
+  static const std::vector<std::string> names = {kSessionFile, kLayoutFile, kRigFile,
+                                                 kTracksFile,  kBaseFile,   kHistoryFile,
+                                                 kJournalFile};
+  return names;
+}
+
 fs::path SessionData::InputPath() const {
   const fs::path p(config.input);
   return p.is_absolute() ? p : dir / p;

@@ -72,6 +72,10 @@ struct SessionData {
 // Reads a session folder. Throws InputError naming the missing or bad file and field.
 SessionData LoadSession(const std::filesystem::path& dir);
 
+// The names of the files a session folder holds (session.json, layout.json, ...), for
+// checks that no output overwrites one of them.
+const std::vector<std::string>& SessionFileNames();
+
 // Writes a complete session (config, layout, rig or null, tracks, labels, an empty history)
 // at `dir`. It is built in a folder beside `dir` and swapped in only once complete: if this
 // throws, nothing at `dir` has changed. A session already at `dir` moves to dir/previous/
