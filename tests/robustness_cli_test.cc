@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <map>
 #include <sstream>
 
 #include <gtest/gtest.h>
@@ -277,6 +278,106 @@ TEST(RobustnessCli, DeeplyNestedSessionFileIsAnInputErrorInRatioAndReconstruct) 
   EXPECT_FALSE(fs::exists(dir / "out"));
   r = Cli("reconstruct --session " + dir.string() + " --out " + (dir / "out.csv").string());
   ExpectOneLineError(r, {"session.json", "deeper than 64"});
+}
+
+// --- track over an existing session: nothing changes unless it succeeds ------------------
+
+// Every file under `dir` (recursively) with its bytes.
+std::map<std::string, std::string> FilesWithBytes(const fs::path& dir) {
+  std::map<std::string, std::string> out;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) out[fs::relative(e.path(), dir).string()] = test_util::ReadFile(e.path());
+  return out;
+}
+
+std::string FaceTrackArgs(const fs::path& session, const std::string& extra = "") {
+  return "track --quiet --input " + (kData / "face").string() + " --layout " +
+         (kData / "face" / "layout.json").string() + " --rig " + (kData / "face" / "rig_truth.json").string() +
+         " --session " + session.string() + extra;
+}
+
+// Before the fix a failing track had already replaced tracks2d.csv, its base and history.json
+// (the whole undo history) with empty files; reconstruct could overwrite its own input.
+TEST(RobustnessCli, FailingTrackLeavesTheExistingSessionByteIdentical) {
+  const fs::path dir = Fresh("track_over_session");
+  const fs::path s = dir / "s";
+  CliRun r = Cli(FaceTrackArgs(s));
+  ASSERT_EQ(r.code, 0) << r.err;
+  // One edit, so that history.json holds an undo step worth losing.
+  r = Cli("correct --session " + s.string() + " move --frame 3 --view front --marker M07 --to 100,100");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::map<std::string, std::string> before = FilesWithBytes(s);
+  for (const char* f : {"tracks2d.csv", "tracks2d.base.csv", "history.json", "session.json"}) {
+    ASSERT_TRUE(before.count(f)) << f;
+    ASSERT_FALSE(before.at(f).empty()) << f;
+  }
+  ASSERT_NE(before.at("history.json").find("M07"), std::string::npos);
+
+  // A take whose frame 5 is cut short (read halfway through tracking).
+  const fs::path frames = dir / "frames";
+  fs::create_directories(frames);
+  for (int i = 0; i < 12; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%04d.png", i);
+    fs::copy_file(kData / "face" / name, frames / name);
+  }
+  const std::string png = test_util::ReadFile(frames / "frame_0005.png");
+  Write(frames / "frame_0005.png", png.substr(0, png.size() / 3));
+  // A layout that calls a view the rig calibrated as a mirror a plain one.
+  json layout = ReadJsonFile(kData / "face" / "layout.json");
+  layout["views"][1]["mirror"] = false;
+  WriteJsonAtomic(dir / "mirror_mismatch.json", layout);
+
+  struct Case {
+    std::string what, args, needle;
+  };
+  const Case cases[] = {
+      {"a bad frame",
+       "track --quiet --input " + frames.string() + " --layout " + (kData / "face" / "layout.json").string() +
+           " --rig " + (kData / "face" / "rig_truth.json").string() + " --session " + s.string(),
+       "frame_0005.png"},
+      {"rig and layout disagree on mirrors",
+       "track --quiet --input " + (kData / "face").string() + " --layout " + (dir / "mirror_mismatch.json").string() +
+           " --rig " + (kData / "face" / "rig_truth.json").string() + " --session " + s.string(),
+       "is a mirror in one of rig/layout"},
+      {"no markers in the neutral frame", FaceTrackArgs(s, " --marker-color hsv:300-301,90-100,90-100"),
+       "no markers detected in the neutral frame"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.what);
+    r = Cli(c.args);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << r.err;
+    // The error on a line of its own (libpng may print its own line before it).
+    const size_t at = r.err.find("mirrorcap: error: ");
+    EXPECT_TRUE(at != std::string::npos && (at == 0 || r.err[at - 1] == '\n')) << r.err;
+    const std::map<std::string, std::string> after = FilesWithBytes(s);
+    for (const auto& [name, bytes] : before) {
+      ASSERT_TRUE(after.count(name)) << name << " is gone";
+      EXPECT_TRUE(after.at(name) == bytes) << name << " changed (" << bytes.size() << " -> "
+                                           << after.at(name).size() << " bytes)";
+    }
+    EXPECT_EQ(after.size(), before.size()) << "files added to the session";
+    // Nothing left beside it either (no staging folder).
+    for (const auto& e : fs::directory_iterator(dir))
+      EXPECT_TRUE(e.path() == s || e.path() == frames || e.path() == dir / "mirror_mismatch.json") << e.path();
+  }
+
+  // reconstruct refuses to write over the session's own tracks (any spelling of the path).
+  for (const std::string out : {(s / "tracks2d.csv").string(), (s / "." / "tracks2d.csv").string(),
+                                (s / "tracks2d.base.csv").string()}) {
+    r = Cli("reconstruct --session " + s.string() + " --out " + out);
+    ExpectOneLineError(r, {"--out", "choose another output file"});
+  }
+  EXPECT_TRUE(FilesWithBytes(s) == before) << "reconstruct changed the session";
+
+  // The comparison can fail: a successful track does replace the files (old ones in previous/).
+  r = Cli(FaceTrackArgs(s, " --from 1"));
+  ASSERT_EQ(r.code, 0) << r.err;
+  const std::map<std::string, std::string> replaced = FilesWithBytes(s);
+  EXPECT_NE(replaced.at("tracks2d.csv"), before.at("tracks2d.csv"));
+  EXPECT_NE(replaced.at("history.json"), before.at("history.json"));
+  EXPECT_EQ(replaced.at("previous/history.json"), before.at("history.json"));
 }
 
 // --- ratio: leftovers and rows past the last frame ----------------------------------------
