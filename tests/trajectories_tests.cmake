@@ -2,7 +2,7 @@
 find_package(Ceres 2 REQUIRED)
 mirrorcap_add_test(trajectories_test
   SOURCES trajectories_triangulation_test.cc trajectories_postprocess_test.cc
-          trajectories_export_test.cc
+          trajectories_export_test.cc frame_review_test.cc
   LIBS mirrorcap_trajectories Ceres::ceres)
 target_include_directories(trajectories_test PRIVATE ${PROJECT_SOURCE_DIR}/reconstruction/trajectories/src)
 mirrorcap_add_test(trajectories_cli_test

@@ -10,6 +10,7 @@ add_library(mirrorcap_trajectories
   src/trc_export.cc
   src/reconstruct.cc
   src/session_input.cc
+  src/frame_review.cc
 )
 target_include_directories(mirrorcap_trajectories
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
