@@ -10,6 +10,10 @@ if(TARGET mirrorcap_details)
     mirrorcap_add_test(details_fixture_test
       SOURCES details_fixture_test.cc
       LIBS ${_details_libs} mirrorcap_sim)
+    # A sweep of faces the stage was not tuned on (skins, lights, wrinkle widths, noise, JPEG).
+    mirrorcap_add_test(details_sweep_test
+      SOURCES details_sweep_test.cc
+      LIBS ${_details_libs} mirrorcap_sim)
   endif()
   # `mirrorcap ratio` / `mirrorcap transfer` end to end and their error paths.
   mirrorcap_add_test(details_cli_test
