@@ -20,6 +20,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "mirrorcap/common/atomic_file.h"
 #include "mirrorcap/tracking/tracks.h"
@@ -242,6 +243,52 @@ TEST(RobustnessCli, PngClaimingSixtyThousandSquaredIsAnInputErrorNamingTheFile) 
   EXPECT_FALSE(fs::exists(b / "rig.json"));
 }
 
+// --- videos: stream parameters claiming more pixels than an image may have ------------------
+
+// A 5-frame 160x96 MJPEG AVI whose headers (avih and the stream's BITMAPINFOHEADER) claim
+// `w` x `h`: what libavformat reports as the stream's size.
+void WriteClaimedAvi(const fs::path& p, uint32_t w, uint32_t h) {
+  {
+    cv::VideoWriter writer(p.string(), cv::CAP_FFMPEG, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 30,
+                           cv::Size(160, 96));
+    ASSERT_TRUE(writer.isOpened());
+    for (int i = 0; i < 5; ++i) writer.write(cv::Mat(96, 160, CV_8UC3, cv::Scalar(20 * i, 90, 160)));
+  }
+  std::string avi = test_util::ReadFile(p);
+  const auto put32 = [&](size_t at, uint32_t v) {
+    for (int k = 0; k < 4; ++k) avi[at + k] = static_cast<char>(v >> (8 * k));
+  };
+  const size_t avih = avi.find("avih"), strf = avi.find("strf");
+  ASSERT_NE(avih, std::string::npos);
+  ASSERT_NE(strf, std::string::npos);
+  put32(avih + 8 + 32, w);  // dwWidth, dwHeight
+  put32(avih + 8 + 36, h);
+  put32(strf + 12, w);  // biWidth, biHeight
+  put32(strf + 16, h);
+  Write(p, avi);
+}
+
+// Before the fix `info` reported the claimed 16000x16000 (256 Mpx) and exited 0; reading a
+// frame then sized the scaler and a 768 MB BGR image from it.
+TEST(RobustnessCli, VideoClaimingMoreThanTheImagePixelLimitIsRefusedAtOpen) {
+  const fs::path dir = Fresh("huge_video");
+  const fs::path avi = dir / "take.avi";
+  WriteClaimedAvi(avi, 16000, 16000);
+  CliRun r = Cli("info --input " + avi.string());
+  ExpectOneLineError(r, {"take.avi", "video stream", "16000x16000", "134217728"});
+  r = Cli("views --input " + avi.string() + " --layout " + kCalib + "/layout.json --frame 0 --out " +
+          (dir / "views").string());
+  ExpectOneLineError(r, {"take.avi", "16000x16000"});
+  EXPECT_FALSE(fs::exists(dir / "views"));
+  // A side beyond 32768 alone is refused too; a size within the limits opens.
+  WriteClaimedAvi(avi, 40000, 8);
+  ExpectOneLineError(Cli("info --input " + avi.string()), {"take.avi", "40000x8"});
+  WriteClaimedAvi(avi, 160, 96);
+  r = Cli("info --input " + avi.string());
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("160x96"), std::string::npos) << r.out;
+}
+
 // --- image folders: numbering that does not start at 0 -----------------------------------
 
 TEST(RobustnessCli, FolderWithoutItsFirstFileSaysHowFramesAreNumbered) {
@@ -378,6 +425,82 @@ TEST(RobustnessCli, FailingTrackLeavesTheExistingSessionByteIdentical) {
   EXPECT_NE(replaced.at("tracks2d.csv"), before.at("tracks2d.csv"));
   EXPECT_NE(replaced.at("history.json"), before.at("history.json"));
   EXPECT_EQ(replaced.at("previous/history.json"), before.at("history.json"));
+}
+
+// --- session over an image folder that lost its first file ---------------------------------
+
+// Before the fix the session did not record where its folder's numbering started, so a folder
+// that lost frame_0000.png replayed frame_0001.png as frame 0: every index shifted by one.
+TEST(RobustnessCli, SessionRefusesAFolderThatNoLongerStartsAtItsFirstFileNumber) {
+  const fs::path dir = Fresh("session_first_file");
+  const fs::path frames = dir / "frames", s = dir / "s";
+  fs::create_directories(frames);
+  for (int i = 0; i < 12; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%04d.png", i);
+    fs::copy_file(kData / "face" / name, frames / name);
+  }
+  const std::string track = "track --quiet --input " + frames.string() + " --layout " +
+                            (kData / "face" / "layout.json").string() + " --rig " +
+                            (kData / "face" / "rig_truth.json").string() + " --session " + s.string();
+  CliRun r = Cli(track);
+  ASSERT_EQ(r.code, 0) << r.err;
+  const json recorded = ReadJsonFile(s / "session.json");
+  ASSERT_TRUE(recorded.contains("input_numbering")) << recorded.dump();
+  EXPECT_EQ(recorded["input_numbering"]["first_number"], 0);
+  EXPECT_EQ(recorded["input_numbering"]["file_count"], 12);
+  const std::string reconstruct = "reconstruct --session " + s.string() + " --out " + (dir / "t.csv").string();
+  r = Cli(reconstruct);
+  ASSERT_EQ(r.code, 0) << r.err;
+
+  fs::rename(frames / "frame_0000.png", dir / "frame_0000.png");
+  const std::initializer_list<std::string> needles = {frames.string(), "file number 1", "file number 0",
+                                                      "11 files", "12 files"};
+  // Every command that reads the session refuses it, the GUI's and correct's loader included.
+  for (const std::string& args :
+       {reconstruct, "ratio --session " + s.string() + " --out " + (dir / "ratio").string(),
+        "correct --session " + s.string() + " history",
+        "correct --session " + s.string() + " retrack --frame 3 --direction forward",
+        // The same folder named through --input is checked too.
+        "reconstruct --session " + s.string() + " --input " + frames.string() + " --out " + (dir / "u.csv").string()}) {
+    SCOPED_TRACE(args);
+    r = Cli(args);
+    ExpectOneLineError(r, needles);
+  }
+  EXPECT_FALSE(fs::exists(dir / "ratio"));
+  EXPECT_FALSE(fs::exists(dir / "u.csv"));
+
+  // A session written before the field existed loads as it always did.
+  json old = recorded;
+  old.erase("input_numbering");
+  WriteJsonAtomic(s / "session.json", old);
+  fs::rename(dir / "frame_0000.png", frames / "frame_0000.png");
+  r = Cli(reconstruct);
+  EXPECT_EQ(r.code, 0) << r.err;
+  // A bad recorded value is a one-line error naming the field.
+  old["input_numbering"] = {{"first_number", -3}, {"file_count", 12}};
+  WriteJsonAtomic(s / "session.json", old);
+  r = Cli(reconstruct);
+  ExpectOneLineError(r, {"session.json", "input_numbering.first_number"});
+
+  // A take numbered from 100 is recorded as such and replays (its own first file is frame 0).
+  const fs::path from100 = dir / "from100";
+  fs::create_directories(from100);
+  for (int i = 0; i < 12; ++i) {
+    char src[32], dst[32];
+    std::snprintf(src, sizeof src, "frame_%04d.png", i);
+    std::snprintf(dst, sizeof dst, "take_%06d.png", 100 + i);
+    fs::copy_file(kData / "face" / src, from100 / dst);
+  }
+  r = Cli("track --quiet --input " + from100.string() + " --layout " + (kData / "face" / "layout.json").string() +
+          " --rig " + (kData / "face" / "rig_truth.json").string() + " --session " + (dir / "s100").string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(ReadJsonFile(dir / "s100" / "session.json")["input_numbering"]["first_number"], 100);
+  r = Cli("reconstruct --session " + (dir / "s100").string() + " --out " + (dir / "t100.csv").string());
+  EXPECT_EQ(r.code, 0) << r.err;
+  fs::remove(from100 / "take_000100.png");
+  r = Cli("reconstruct --session " + (dir / "s100").string() + " --out " + (dir / "t100.csv").string());
+  ExpectOneLineError(r, {from100.string(), "file number 101", "file number 100"});
 }
 
 // --- ratio: leftovers and rows past the last frame ----------------------------------------

@@ -7,6 +7,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include "mirrorcap/capture/image_numbering.h"
 #include "mirrorcap/common/errors.h"
 #include "mirrorcap/common/input_limits.h"
 
@@ -25,11 +26,10 @@ struct Numbered {
   fs::path path;
 };
 
-}  // namespace
-
-ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOptions& options)
-    : folder_(folder), fps_(options.sequence_fps) {
-  Require(fps_ > 0, folder.string(), "sequence frame rate must be positive");
+// The folder's frame files in number order: the one listing ImageSequenceSource and
+// ScanImageFolderNumbering share, so both accept and refuse the same folders.
+std::vector<Numbered> ScanNumberedImages(const fs::path& folder, bool allow_numbering_gaps,
+                                         bool* has_gaps) {
   // Group image files by (prefix, extension); exactly one group may exist.
   static const std::regex kNumbered(R"(^(.*?)(\d+)$)");
   std::map<std::pair<std::string, std::string>, std::vector<Numbered>> groups;
@@ -64,13 +64,35 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
   for (size_t i = 1; i < frames.size(); ++i) {
     Require(frames[i].number != frames[i - 1].number, frames[i].path.string(),
             "frame number " + std::to_string(frames[i].number) + " appears twice");
-    if (frames[i].number != frames[i - 1].number + 1) has_gaps_ = true;
-    Require(options.allow_numbering_gaps || frames[i].number == frames[i - 1].number + 1,
+    if (frames[i].number != frames[i - 1].number + 1) *has_gaps = true;
+    Require(allow_numbering_gaps || frames[i].number == frames[i - 1].number + 1,
             folder.string(),
             "frame " + std::to_string(frames[i - 1].number + 1) + " is missing (sequence jumps from " +
                 frames[i - 1].path.filename().string() + " to " +
                 frames[i].path.filename().string() + ")");
   }
+  return std::move(frames);
+}
+
+}  // namespace
+
+ImageFolderNumbering ScanImageFolderNumbering(const fs::path& folder, bool allow_numbering_gaps) {
+  Require(fs::is_directory(folder), folder.string(), "is not a folder");
+  bool has_gaps = false;
+  const std::vector<Numbered> frames = ScanNumberedImages(folder, allow_numbering_gaps, &has_gaps);
+  return {frames.front().number, static_cast<int>(frames.size()), frames.front().path.filename().string()};
+}
+
+std::optional<ImageFolderNumbering> ImageFolderNumberingOf(const FrameSource& source) {
+  const auto* images = dynamic_cast<const ImageSequenceSource*>(&source);
+  if (!images) return std::nullopt;
+  return images->Numbering();
+}
+
+ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOptions& options)
+    : folder_(folder), fps_(options.sequence_fps) {
+  Require(fps_ > 0, folder.string(), "sequence frame rate must be positive");
+  std::vector<Numbered> frames = ScanNumberedImages(folder, options.allow_numbering_gaps, &has_gaps_);
   // Frame index = file number - the first file's number (docs/layout.md); Describe() names
   // the first file whenever that number is not 0, so a folder that lost its first file (or is
   // numbered from 1) never shifts frame indices unseen.
@@ -79,6 +101,10 @@ ImageSequenceSource::ImageSequenceSource(const fs::path& folder, const ReplayOpt
   cv::Mat first = Load(0);
   size_ = first.size();
   depth_ = first.depth();
+}
+
+ImageFolderNumbering ImageSequenceSource::Numbering() const {
+  return {first_number_, FrameCount(), files_.front().filename().string()};
 }
 
 std::string ImageSequenceSource::Describe() const {

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "mirrorcap/capture/frame_source.h"
+#include "mirrorcap/capture/image_numbering.h"
 
 namespace mirrorcap {
 
@@ -17,6 +18,7 @@ class ImageSequenceSource : public FrameSource {
   double TimestampS(int index) const override { return index / fps_; }
   std::string Describe() const override;
   Frame Read(int index) override;
+  ImageFolderNumbering Numbering() const;
 
  private:
   cv::Mat Load(int index) const;

@@ -26,6 +26,7 @@ extern "C" {
 
 #include "mirrorcap/capture/frame_cache.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/image_size_limit.h"
 
 namespace mirrorcap {
 namespace fs = std::filesystem;
@@ -160,6 +161,9 @@ class Decoder {
       throw InputError(ix_->file.string() + ": cannot set up the '" + codec->name + "' decoder");
     }
     codec_->pkt_timebase = ix_->time_base;
+    // The bitstream may claim another size than the container did: the decoder refuses
+    // pictures beyond the same limit before allocating them (Read() then names the frame).
+    codec_->max_pixels = static_cast<int64_t>(kMaxImagePixels);
     codec_->thread_count = 0;  // one per core
     // A single intra packet gains nothing from frame threads (they only delay output), and
     // intra codecs (FFV1 even with a GOP) report damage only in the log, which a synchronous
@@ -612,6 +616,9 @@ std::unique_ptr<FrameSource> OpenLibavVideo(const fs::path& file, const ReplayOp
   if (stream < 0) throw InputError(name + ": holds no video stream");
   if (!usable()) throw InputError(name + ": video stream has no frame size");
   AVStream* st = fmt->streams[stream];
+  // Before anything is sized from it (decoder, scaler, frames, cache): the image readers' limit.
+  CheckImageSizeLimit(st->codecpar->width, st->codecpar->height, name, "video stream",
+                      "stream parameters");
   if (!avcodec_find_decoder(st->codecpar->codec_id)) {
     throw InputError(name + ": codec '" + avcodec_get_name(st->codecpar->codec_id) +
                      "' cannot be decoded by this FFmpeg build");

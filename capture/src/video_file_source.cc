@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/common/image_size_limit.h"
 
 namespace mirrorcap {
 namespace fs = std::filesystem;
@@ -20,6 +21,8 @@ VideoFileSource::VideoFileSource(const fs::path& file) : file_(file) {
   const double declared = capture_.get(cv::CAP_PROP_FRAME_COUNT);
   size_ = {static_cast<int>(capture_.get(cv::CAP_PROP_FRAME_WIDTH)),
            static_cast<int>(capture_.get(cv::CAP_PROP_FRAME_HEIGHT))};
+  // The image readers' limit, as the libav reader applies it, before any frame is decoded.
+  CheckImageSizeLimit(size_.width, size_.height, file.string(), "video stream", "stream parameters");
   while (capture_.grab()) raw_ms_.push_back(capture_.get(cv::CAP_PROP_POS_MSEC));
   for (double ms : raw_ms_) timestamps_s_.push_back(ms / 1000.0);
   Require(!timestamps_s_.empty(), file.string(), "video holds no decodable frame");

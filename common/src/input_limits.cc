@@ -1,4 +1,5 @@
 #include "mirrorcap/common/input_limits.h"
+#include "mirrorcap/common/image_size_limit.h"
 
 #include <algorithm>
 #include <array>
@@ -132,16 +133,23 @@ bool ReadImageHeaderSize(const fs::path& path, int* width, int* height) {
   return true;
 }
 
-void CheckImageHeaderSize(const fs::path& path, const std::string& what) {
-  int w = 0, h = 0;
-  if (!ReadImageHeaderSize(path, &w, &h)) return;
-  const std::uint64_t pixels = static_cast<std::uint64_t>(w) * static_cast<std::uint64_t>(h);
-  if (w > kMaxImageSide || h > kMaxImageSide || pixels > kMaxImagePixels) {
-    throw InputError(path.string() + ": " + what + " is " + std::to_string(w) + "x" +
-                     std::to_string(h) + " pixels (header), more than the limit of " +
+void CheckImageSizeLimit(long long width, long long height, const std::string& where,
+                         const std::string& what, const std::string& source) {
+  // Sides are checked first, so the product of two bounded sides cannot overflow.
+  if (width > kMaxImageSide || height > kMaxImageSide ||
+      static_cast<std::uint64_t>(std::max(width, 0LL)) * static_cast<std::uint64_t>(std::max(height, 0LL)) >
+          kMaxImagePixels) {
+    throw InputError(where + ": " + what + " is " + std::to_string(width) + "x" +
+                     std::to_string(height) + " pixels (" + source + "), more than the limit of " +
                      std::to_string(kMaxImagePixels) + " pixels or " +
                      std::to_string(kMaxImageSide) + " per side");
   }
+}
+
+void CheckImageHeaderSize(const fs::path& path, const std::string& what) {
+  int w = 0, h = 0;
+  if (!ReadImageHeaderSize(path, &w, &h)) return;
+  CheckImageSizeLimit(w, h, path.string(), what, "header");
 }
 
 }  // namespace mirrorcap

@@ -72,6 +72,8 @@ TrackJobSummary RunTrackJob(const TrackJobOptions& o, JobContext& ctx) {
   TrackJobSummary sum;
   SessionConfig& config = sum.config;
   config.input = fs::absolute(o.input).lexically_normal().string();
+  // Frame indices count from the folder's first file: recorded, so that losing it is noticed.
+  config.input_numbering = ImageFolderNumberingOf(*take.source);
   config.from_frame = range.from_frame;
   config.to_frame = range.to_frame;
   config.neutral_frame = range.neutral_frame;
@@ -124,7 +126,7 @@ RetrackJobSummary RunRetrackJob(const SessionData& session, const Tracks2D& snap
   std::string why;
   Require(o.Check(&why), "retrack", why);
   ctx.BeginStage("open", 1);
-  auto source = OpenReplay(input.empty() ? session.InputPath() : input);
+  auto source = OpenSessionFrames(session, input);
   CheckLayoutMatchesFrame(session.layout, source->FrameSize(), (session.dir / "layout.json").string());
   if (session.rig)
     CheckRigMatchesFrames(*session.rig, source->FrameSize(), (session.dir / "rig.json").string(),

@@ -83,7 +83,7 @@ void GetField(const json& j, const char* name, T* out, const std::string& ctx) {
 }
 
 json ConfigToJson(const SessionConfig& c, bool has_rig, const std::vector<std::string>& labels) {
-  return json{{"format", kFormat},
+  json j{{"format", kFormat},
               {"version", kVersion},
               {"input", c.input},
               {"layout", kLayoutFile},
@@ -94,6 +94,30 @@ json ConfigToJson(const SessionConfig& c, bool has_rig, const std::vector<std::s
               {"marker_color", c.marker_color},
               {"settings", TrackerOptionsToJson(c.tracker)},
               {"labels", labels}};
+  // Only for an image folder: older readers ignore the field, older sessions lack it.
+  if (c.input_numbering)
+    j["input_numbering"] = {{"first_number", c.input_numbering->first_number},
+                            {"file_count", c.input_numbering->file_count}};
+  return j;
+}
+
+// session.json's "input_numbering" (absent or null: not recorded).
+std::optional<ImageFolderNumbering> NumberingFromJson(const json& j, const std::string& ctx) {
+  if (!j.contains("input_numbering") || j["input_numbering"].is_null()) return std::nullopt;
+  const json& n = j["input_numbering"];
+  const std::string f = ctx + ": field 'input_numbering";
+  Require(n.is_object(), f + "'", "must be an object {first_number, file_count} or null");
+  // Bounds as the folder scanner's: at most 15 significant digits, an int's worth of files.
+  Require(n.contains("first_number") && n["first_number"].is_number_integer() &&
+              n["first_number"].get<int64_t>() >= 0 && n["first_number"].get<int64_t>() < 1000000000000000,
+          f + ".first_number'", "must be an integer in 0..999999999999999");
+  Require(n.contains("file_count") && n["file_count"].is_number_integer() &&
+              n["file_count"].get<int64_t>() >= 1 && n["file_count"].get<int64_t>() <= INT32_MAX,
+          f + ".file_count'", "must be a positive integer");
+  ImageFolderNumbering out;
+  out.first_number = n["first_number"].get<int64_t>();
+  out.file_count = static_cast<int>(n["file_count"].get<int64_t>());
+  return out;
 }
 
 
@@ -200,6 +224,27 @@ fs::path SessionData::InputPath() const {
   return p.is_absolute() ? p : dir / p;
 }
 
+void CheckSessionNumbering(const SessionData& session, const fs::path& folder,
+                           const ImageFolderNumbering& now) {
+  const std::optional<ImageFolderNumbering>& then = session.config.input_numbering;
+  if (!then || then->first_number == now.first_number) return;
+  throw InputError(
+      folder.string() + ": the frames now start at file number " + std::to_string(now.first_number) +
+      " (" + now.first_file + ", " + std::to_string(now.file_count) + " files) but the session was tracked from file number " +
+      std::to_string(then->first_number) + " (" + std::to_string(then->file_count) + " files, " +
+      (session.dir / kSessionFile).string() +
+      "): every frame index would shift; restore the missing files or track the take again");
+}
+
+std::unique_ptr<FrameSource> OpenSessionFrames(const SessionData& session, const fs::path& input) {
+  const fs::path frames = input.empty() ? session.InputPath() : input;
+  Require(fs::exists(frames), frames.string(),
+          input.empty() ? "frames not found (session.json's input; or pass --input)" : "frames not found");
+  std::unique_ptr<FrameSource> source = OpenReplay(frames);
+  if (const auto now = ImageFolderNumberingOf(*source)) CheckSessionNumbering(session, frames, *now);
+  return source;
+}
+
 SessionData LoadSession(const fs::path& dir) {
   Require(fs::is_directory(dir), dir.string(), "session folder not found");
   SessionData s;
@@ -224,8 +269,20 @@ SessionData LoadSession(const fs::path& dir) {
   GetField(j, "marker_color", &c.marker_color, ctx);
   if (j.contains("settings")) c.tracker = TrackerOptionsFromJson(j["settings"], ctx + ": settings");
   c.tracker.detector.color = ParseMarkerColor(c.marker_color, ctx + ": marker_color");
+  c.input_numbering = NumberingFromJson(j, ctx);
   std::string why;
   Require(c.Check(&why), ctx, why);
+  // A frame folder that lost its first file would shift every frame index: refused here, so
+  // every reader of the session (the GUI and correct included) sees it. A folder that cannot
+  // be listed at all is left to whoever opens the frames (it may be replaced through --input).
+  if (c.input_numbering && fs::is_directory(s.InputPath())) {
+    std::optional<ImageFolderNumbering> now;
+    try {
+      now = ScanImageFolderNumbering(s.InputPath());
+    } catch (const InputError&) {
+    }
+    if (now) CheckSessionNumbering(s, s.InputPath(), *now);
+  }
 
   std::string layout_name = kLayoutFile;
   GetField(j, "layout", &layout_name, ctx);

@@ -38,10 +38,7 @@ DetailsSession LoadDetailsSession(const fs::path& dir, const fs::path& input, bo
   DetailsSession s;
   if (fs::exists(dir / "session.json")) {
     const SessionData data = LoadSession(dir);
-    const fs::path frames = input.empty() ? data.InputPath() : input;
-    Require(fs::exists(frames), frames.string(),
-            "frames not found (session.json's input; or pass --input)");
-    s.source = OpenReplay(frames);
+    s.source = OpenSessionFrames(data, input);
     s.layout = data.layout;
     CheckLayoutMatchesFrame(s.layout, s.source->FrameSize(), (dir / "layout.json").string());
     s.neutral_frame = data.config.neutral_frame;

@@ -18,7 +18,7 @@ ReconstructInput FromTrackingSession(const fs::path& dir, const fs::path& input)
   ReconstructInput in;
   in.context = dir.string();
   in.rig = *session.rig;
-  const auto source = OpenReplay(input.empty() ? session.InputPath() : input);
+  const auto source = OpenSessionFrames(session, input);
   in.input_size = source->FrameSize();
   in.frame_count = source->FrameCount();
   in.rate_hz = source->Fps();

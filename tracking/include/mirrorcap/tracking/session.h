@@ -30,6 +30,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "mirrorcap/calib/rig.h"
+#include "mirrorcap/capture/image_numbering.h"
 #include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/tracking/corrections.h"
 #include "mirrorcap/tracking/tracker.h"
@@ -45,6 +46,10 @@ struct SessionConfig {
   std::string marker_color = "green";  // a colour name or "hsv:H1-H2,S1-S2,V1-V2"
   TrackerOptions tracker;            // detector and tracker settings (the colour is set from
                                      // marker_color when the session is loaded)
+  // An image folder's numbering when it was tracked (session.json "input_numbering"): frame
+  // indices in the tracks count from its first file. Unset for a video, and in sessions
+  // written before it was recorded (those load as before, unchecked).
+  std::optional<ImageFolderNumbering> input_numbering;
 
   bool Check(std::string* why) const;
 };
@@ -69,8 +74,21 @@ struct SessionData {
   std::filesystem::path InputPath() const;  // config.input, relative paths against dir
 };
 
-// Reads a session folder. Throws InputError naming the missing or bad file and field.
+// Reads a session folder. Throws InputError naming the missing or bad file and field, and
+// (CheckSessionNumbering) when session.json's input is an image folder that no longer starts
+// at the file number it was tracked from.
 SessionData LoadSession(const std::filesystem::path& dir);
+
+// Throws InputError naming the folder and both numbers when `now` (the folder's numbering
+// today) does not start at the number the session recorded: every frame index would shift.
+// Nothing to check for a session without a recorded numbering.
+void CheckSessionNumbering(const SessionData& session, const std::filesystem::path& folder,
+                           const ImageFolderNumbering& now);
+
+// Opens the session's frames: `input` if given, else session.json's input; an image folder
+// is checked with CheckSessionNumbering. Throws InputError naming the file or folder.
+std::unique_ptr<FrameSource> OpenSessionFrames(const SessionData& session,
+                                               const std::filesystem::path& input = {});
 
 // The names of the files a session folder holds (session.json, layout.json, ...), for
 // checks that no output overwrites one of them.
