@@ -8,6 +8,6 @@ endfunction()
 
 mirrorcap_add_bench(bench_replay SOURCES bench_replay.cc LIBS mirrorcap_capture opencv_imgproc opencv_imgcodecs opencv_videoio)
 
-foreach(area calib tracking trajectories details live jobs animation)
+foreach(area calib tracking trajectories details live jobs animation ui)
   include(${CMAKE_CURRENT_SOURCE_DIR}/${area}_bench.cmake OPTIONAL)
 endforeach()

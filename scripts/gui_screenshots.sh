@@ -27,6 +27,9 @@ states=(
   "edits-history|--do next_marker,nudge_right,nudge_right,fine_down,next_frame,next_marker,occlude,undo"
   "help-overlay|--do help"
   "retrack-running|--retrack-delay-ms 400 --do next_marker,retrack_forward"
+  "retracked-marks|--do next_marker,nudge_right,retrack_forward"
+  "swap-suspect|--do view_2 --select M09"
+  "new-take-dialog|take"
 )
 for size in 1920x1080 1366x768; do
   for entry in "${states[@]}"; do
@@ -37,10 +40,17 @@ for size in 1920x1080 1366x768; do
     cp -r "$base" "$session"
     args=("$session")
     if [ "$opts" = "-" ]; then args=(); opts=""; fi
+    if [ "$opts" = "take" ]; then args=("$face"); opts=""; fi  # a take without a session
     # shellcheck disable=SC2086  # the options are words
     xvfb-run -a -s "-screen 0 ${size}x24" "$build/mirrorcap-gui" "${args[@]}" $opts \
       --size "$size" --screenshot "$out/${name}_${size}.png" 2>/dev/null | grep -v '^$' || true
   done
 done
+# HiDPI: 200 % scaling (QT_SCALE_FACTOR=2) on a 3840x2160 screen: an image pixel covers
+# several device pixels and must come out as a sharp square, the text at twice the pixels.
+session=$out/take01
+rm -rf "$session" && cp -r "$base" "$session"
+QT_SCALE_FACTOR=2 xvfb-run -a -s "-screen 0 3840x2160x24" "$build/mirrorcap-gui" "$session" \
+  --select M05 --size 1920x1080 --screenshot "$out/hidpi-200_1920x1080.png" 2>/dev/null | grep -v '^$' || true
 rm -rf "$out/take01" "$base"
 echo "screenshots in $out"

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -17,7 +18,15 @@
 
 #include <QAction>
 #include <QApplication>
+#include <QComboBox>
+#include <QDialog>
+#include <QDialogButtonBox>
+#include <QInputDialog>
+#include <QLineEdit>
 #include <QListView>
+#include <QProgressDialog>
+#include <QPushButton>
+#include <QSpinBox>
 #include <QProgressBar>
 #include <QSlider>
 #include <QStatusBar>
@@ -29,7 +38,9 @@
 
 #include "mirrorcap/jobs/review.h"
 #include "mirrorcap/tracking/session.h"
+#include "mirrorcap/trajectories/frame_review.h"
 #include "mirrorcap/ui/main_window.h"
+#include "mirrorcap/ui/new_session_dialog.h"
 #include "mirrorcap/ui/presenter.h"
 #include "mirrorcap/ui/shortcuts.h"
 #include "mirrorcap/ui/widgets.h"
@@ -94,6 +105,10 @@ class Gui : public ::testing::Test {
   void TearDown() override { window_.reset(); }
 
   void Key(Qt::Key key, Qt::KeyboardModifiers mods = Qt::NoModifier) {
+    if (!window_->isActiveWindow()) {  // a closed dialog was the active window
+      window_->activateWindow();
+      QTest::qWaitForWindowActive(window_.get(), 1000);
+    }
     QTest::keyClick(window_.get(), key, mods);
     QApplication::processEvents();
   }
@@ -181,10 +196,14 @@ TEST_F(Gui, OpensTheFixtureAndStepsFramesWithKeys) {
   EXPECT_EQ(p_->frame(), 0);
   EXPECT_EQ(window_->timeline()->slider()->value(), 0);
 
-  // N / Shift+N follow the review list's frames.
-  std::vector<int> flagged;
-  for (const ReviewItem& r : ReviewList(p_->tracks()))
-    if (flagged.empty() || flagged.back() != r.frame) flagged.push_back(r.frame);
+  // N / Shift+N follow the review list's frames and the frames with a likely label swap.
+  std::set<int> review_frames;
+  for (const ReviewItem& r : ReviewList(p_->tracks())) review_frames.insert(r.frame);
+  for (int f = p_->FirstFrame(); f <= p_->LastFrame(); ++f)
+    for (const auto& s : FrameWindingSuspects(p_->tracks().AtFrame(f), "front", {"left", "right"}))
+      if (!s.empty()) review_frames.insert(f);
+  review_frames.erase(0);  // N starts after the current frame
+  const std::vector<int> flagged(review_frames.begin(), review_frames.end());
   ASSERT_GE(flagged.size(), 2u);
   Key(Qt::Key_N);
   EXPECT_EQ(p_->frame(), flagged[0]);
@@ -192,7 +211,7 @@ TEST_F(Gui, OpensTheFixtureAndStepsFramesWithKeys) {
   EXPECT_EQ(p_->frame(), flagged[1]);
   Key(Qt::Key_N, Qt::ShiftModifier);
   EXPECT_EQ(p_->frame(), flagged[0]);
-  int at_frame = 0;
+  int at_frame = p_->SwapSuspectsAt(flagged[0]);
   for (int c : p_->FlaggedAt(flagged[0])) at_frame += c;
   EXPECT_GT(at_frame, 0);
   EXPECT_EQ(p_->FlaggedTotal(), int(ReviewList(p_->tracks()).size()));
@@ -422,6 +441,16 @@ TEST_F(Gui, RetracksForwardOnAWorkerAndCancelsHalfway) {
   EXPECT_TRUE(message.startsWith("re-track forward: ")) << message.toStdString();
   EXPECT_FALSE(message.contains("failed")) << message.toStdString();
   EXPECT_EQ(p_->At(0, m)->status, TrackStatus::kManual);  // the keyframe stays
+  // Per-marker marks: each marker's re-tracked frames are among the run's, and together they
+  // are all of them.
+  std::set<int> union_frames;
+  for (const std::string& l : p_->labels())
+    for (int f : p_->RetrackedFrames(l)) {
+      EXPECT_TRUE(std::binary_search(p_->RetrackedFrames().begin(), p_->RetrackedFrames().end(), f));
+      union_frames.insert(f);
+    }
+  EXPECT_EQ(std::vector<int>(union_frames.begin(), union_frames.end()), p_->RetrackedFrames());
+  EXPECT_FALSE(p_->RetrackedFrames().empty());
   ExpectDiskMatchesModel();
 
   // Cancel one halfway: slowed down, cancelled (Esc) after its first frame.
@@ -441,6 +470,250 @@ TEST_F(Gui, RetracksForwardOnAWorkerAndCancelsHalfway) {
   EXPECT_LE(p_->session()->model().undo_stack().size(), steps + 1);
   for (int f : p_->RetrackedFrames()) EXPECT_LE(f, 4);
   ExpectDiskMatchesModel();
+}
+
+// The modal-looking dialogs driven like a person would: open them by key, fill the fields,
+// press OK. Each answer lands in the session as one step.
+template <typename T>
+T* WaitForDialog(QWidget* window, const char* name) {
+  // Null (and the caller's ASSERT fails) when it does not show within 3 s.
+  for (int waited_ms = 0; waited_ms < 3000; waited_ms += 10) {
+    T* d = window->findChild<T*>(name);
+    if (d && d->isVisible()) return d;
+    QTest::qWait(10);
+  }
+  ADD_FAILURE() << "no visible " << name;
+  return nullptr;
+}
+void ClickOk(QDialog* d) {
+  auto* box = d->findChild<QDialogButtonBox*>();
+  ASSERT_NE(box, nullptr);
+  QPushButton* ok = box->button(QDialogButtonBox::Ok);
+  ASSERT_NE(ok, nullptr);
+  QTest::mouseClick(ok, Qt::LeftButton);
+  QApplication::processEvents();
+}
+void TypeInto(QWidget* edit, const QString& text) {
+  edit->setFocus();
+  QTest::keyClick(edit, Qt::Key_A, Qt::ControlModifier);  // select all, then type over it
+  QTest::keyClick(edit, Qt::Key_Backspace);
+  QTest::keyClicks(edit, text);
+}
+
+TEST_F(Gui, RelabelMergeSwapFillThroughTheirDialogs) {
+  WaitForImage();
+  // Relabel (R): type the new label, OK.
+  const std::string r = FrontMarker(2);
+  p_->Select(r);
+  Key(Qt::Key_R);
+  auto* relabel = WaitForDialog<QInputDialog>(window_.get(), "relabel_dialog");
+  ASSERT_NE(relabel, nullptr);
+  auto* edit = relabel->findChild<QLineEdit*>();
+  ASSERT_NE(edit, nullptr);
+  EXPECT_EQ(edit->text().toStdString(), r);  // offered as it is
+  TypeInto(edit, "cheek_L");
+  ClickOk(relabel);
+  EXPECT_EQ(p_->selected(), "cheek_L");
+  EXPECT_LT(window_->marker_model()->RowOf(r), 0);
+  ExpectDiskMatchesModel();
+
+  // Swap (S): the other marker in the combo box, frames typed into the spin boxes.
+  const std::string a = FrontMarker(5), b = FrontMarker(6);
+  const Observation a2 = *Row(2, "front", a), b2 = *Row(2, "front", b);
+  const Observation a7 = *Row(7, "front", a);
+  p_->Select(a);
+  Key(Qt::Key_S);
+  auto* swap = WaitForDialog<QDialog>(window_.get(), "swap_dialog");
+  ASSERT_NE(swap, nullptr);
+  auto* with = swap->findChild<QComboBox*>("marker");
+  ASSERT_GE(with->findText(QString::fromStdString(b)), 0);
+  with->setCurrentIndex(with->findText(QString::fromStdString(b)));
+  TypeInto(swap->findChild<QSpinBox*>("from"), "1");
+  TypeInto(swap->findChild<QSpinBox*>("to"), "4");
+  ClickOk(swap);
+  EXPECT_DOUBLE_EQ(Row(2, "front", a)->u_px, b2.u_px);
+  EXPECT_DOUBLE_EQ(Row(2, "front", b)->u_px, a2.u_px);
+  EXPECT_DOUBLE_EQ(Row(7, "front", a)->u_px, a7.u_px);  // outside the range: unchanged
+  ExpectDiskMatchesModel();
+
+  // Merge (M): absorb another marker in every view.
+  const std::string keep = FrontMarker(10), absorbed = FrontMarker(11);
+  p_->Select(keep);
+  Key(Qt::Key_M);
+  auto* merge = WaitForDialog<QDialog>(window_.get(), "merge_dialog");
+  ASSERT_NE(merge, nullptr);
+  auto* other = merge->findChild<QComboBox*>("marker");
+  other->setCurrentIndex(other->findText(QString::fromStdString(absorbed)));
+  merge->findChild<QComboBox*>("scope")->setCurrentIndex(0);
+  ClickOk(merge);
+  const auto& labels = p_->labels();
+  EXPECT_EQ(std::find(labels.begin(), labels.end(), absorbed), labels.end());
+  ExpectDiskMatchesModel();
+
+  // Fill (F): an occluded interior row of the selected marker, spline, only that marker.
+  const std::string f = FrontMarker(9);
+  p_->SetFrame(5);
+  p_->Select(f);
+  Key(Qt::Key_O);
+  ASSERT_EQ(p_->At(0, f)->status, TrackStatus::kOccluded);
+  Key(Qt::Key_F);
+  auto* fill = WaitForDialog<QDialog>(window_.get(), "fill_dialog");
+  ASSERT_NE(fill, nullptr);
+  fill->findChild<QComboBox*>("method")->setCurrentIndex(1);
+  TypeInto(fill->findChild<QSpinBox*>("max_gap"), "3");
+  fill->findChild<QComboBox*>("scope")->setCurrentIndex(1);
+  ClickOk(fill);
+  EXPECT_EQ(p_->At(0, f)->status, TrackStatus::kInterpolated);
+  EXPECT_EQ(p_->session()->model().undo_stack().back().kind, EditKind::kFillGaps);
+  ExpectDiskMatchesModel();
+
+  // Cancel changes nothing.
+  const size_t steps = p_->session()->model().undo_stack().size();
+  Key(Qt::Key_M);
+  auto* cancelled = WaitForDialog<QDialog>(window_.get(), "merge_dialog");
+  ASSERT_NE(cancelled, nullptr);
+  QTest::keyClick(cancelled, Qt::Key_Escape);
+  QApplication::processEvents();
+  EXPECT_EQ(p_->session()->model().undo_stack().size(), steps);
+  EXPECT_EQ(steps, 5u);  // relabel, swap, merge, occlude, fill
+}
+
+// The residual column and lane come from the core (frame_review.h), follow edits, and a label
+// swap in a mirror view is flagged in the table and by N.
+TEST_F(Gui, ResidualsAndSwapSuspectsFollowEdits) {
+  WaitForImage();
+  ASSERT_NE(p_->rig(), nullptr);
+  const auto core = FrameResiduals(*p_->rig(), p_->tracks().AtFrame(0), p_->labels());
+  MarkerTableModel* table = window_->marker_model();
+  const int views = int(p_->layout().views.size());
+  const int res_col = views + 1;
+  EXPECT_EQ(table->headerData(res_col, Qt::Horizontal, Qt::DisplayRole).toString(), "resid. px");
+  int with_residual = 0;
+  for (const MarkerResidual& r : core) {
+    const double shown = table->data(table->index(table->RowOf(r.marker), res_col), Qt::UserRole).toDouble();
+    if (std::isfinite(r.worst_px)) {
+      ++with_residual;
+      EXPECT_NEAR(shown, r.worst_px, 1e-9) << r.marker;
+    } else {
+      EXPECT_TRUE(std::isnan(shown)) << r.marker;
+    }
+  }
+  EXPECT_GT(with_residual, 40);
+  EXPECT_NEAR(p_->WorstResidualAt(0), WorstResidualPx(core), 1e-9);
+  // The background pass fills every frame's lane value.
+  QTRY_VERIFY_WITH_TIMEOUT(p_->ResidualKnownAt(p_->LastFrame()), 5000);
+  for (int f = p_->FirstFrame(); f <= p_->LastFrame(); ++f) EXPECT_TRUE(p_->ResidualKnownAt(f)) << f;
+
+  // A 4 px move (vertical) in the left mirror shows at once in that marker's residual.
+  const int left = p_->layout().ViewIndex("left");
+  ASSERT_GE(left, 0);
+  std::string m;
+  for (const MarkerResidual& r : core)
+    if (std::isfinite(r.worst_px) && r.worst_px < 0.5 && p_->At(left, r.marker) &&
+        HasPosition(p_->At(left, r.marker)->status) && p_->At(0, r.marker) &&
+        HasPosition(p_->At(0, r.marker)->status)) {
+      m = r.marker;
+      break;
+    }
+  ASSERT_FALSE(m.empty());
+  const Observation* o = p_->At(left, m);
+  // Across the (roughly horizontal) epipolar curves: a depth change cannot absorb it.
+  ASSERT_TRUE(p_->Move(left, m, QPointF(o->u_px, o->v_px + 4)));
+  EXPECT_GT(p_->ResidualPx(m), 1.0);
+  EXPECT_GT(table->data(table->index(table->RowOf(m), res_col), Qt::UserRole).toDouble(), 1.0);
+  EXPECT_GE(p_->WorstResidualAt(0), p_->ResidualPx(m));
+  Key(Qt::Key_Z, Qt::ControlModifier);
+  EXPECT_LT(p_->ResidualPx(m), 0.5);
+
+  // Swap two neighbouring markers in the left mirror at frame 0: both are suspects there.
+  std::string a, b;
+  double best = 1e18;
+  const auto& l = p_->labels();
+  for (size_t i = 0; i < l.size(); ++i)
+    for (size_t j = i + 1; j < l.size(); ++j) {
+      const Observation *oi = p_->At(left, l[i]), *oj = p_->At(left, l[j]);
+      const Observation *fi = p_->At(0, l[i]), *fj = p_->At(0, l[j]);
+      if (!oi || !oj || !fi || !fj || !HasPosition(oi->status) || !HasPosition(oj->status) ||
+          !HasPosition(fi->status) || !HasPosition(fj->status) || p_->SwapSuspect(left, l[i]) ||
+          p_->SwapSuspect(left, l[j]))
+        continue;
+      const double d = std::hypot(oi->u_px - oj->u_px, oi->v_px - oj->v_px);
+      if (d < best) best = d, a = l[i], b = l[j];
+    }
+  ASSERT_FALSE(a.empty());
+  EXPECT_FALSE(p_->SwapSuspect(left, a));
+  EXPECT_FALSE(p_->SwapSuspect(left, b));
+  // (The fixture's automatic pass has one real mis-association in the left mirror at frame 0:
+  // its M09 there is the dot of the true M12, M09 itself faces away. It is flagged already.)
+  const int before = p_->SwapSuspectsAt(0);
+  EXPECT_GT(before, 0);
+  ASSERT_TRUE(p_->Swap(left, a, b, 0, 0));
+  EXPECT_TRUE(p_->SwapSuspect(left, a));
+  EXPECT_TRUE(p_->SwapSuspect(left, b));
+  EXPECT_GE(p_->SwapSuspectsAt(0), before + 2);
+  EXPECT_TRUE(table->data(table->index(table->RowOf(a), left + 1), Qt::UserRole).toBool());
+  EXPECT_TRUE(table->data(table->index(table->RowOf(a), left + 1), Qt::DisplayRole).toString().contains("⇄"));
+  // Shift+N from frame 1 stops at frame 0 (no flagged observation there, likely swaps).
+  EXPECT_EQ(p_->FlaggedAt(0), std::vector<int>(p_->FlaggedAt(0).size(), 0));
+  p_->SetFrame(1);
+  Key(Qt::Key_N, Qt::ShiftModifier);
+  EXPECT_EQ(p_->frame(), 0);
+  Key(Qt::Key_Z, Qt::ControlModifier);
+  EXPECT_EQ(p_->SwapSuspectsAt(0), before);
+  EXPECT_FALSE(p_->SwapSuspect(left, a));
+}
+
+// A take without a session: the dialog offers the layout and rig found with it, the operator
+// picks the session folder, the track job runs on a worker and the new session opens.
+TEST(UiNewSession, TracksATakeFromTheDialogAndOpensIt) {
+  App();
+  const QString take = QString::fromStdString(std::string(MIRRORCAP_SOURCE_DIR) + "/fixtures/data/face");
+  const fs::path scratch = test_util::ScratchDir("ui_new_session");
+  EXPECT_EQ(FindBesideTake(take).layout, take + "/layout.json");
+  EXPECT_EQ(FindBesideTake(take).rig, take + "/rig_truth.json");
+  EXPECT_EQ(DefaultSessionDir(take), QString::fromStdString(std::string(MIRRORCAP_SOURCE_DIR) + "/fixtures/data/face-session"));
+
+  MainWindow w;
+  w.resize(1400, 900);
+  w.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&w));
+  EXPECT_FALSE(w.OpenPath(QString::fromStdString((scratch / "nothing-here").string()), true));
+  ASSERT_TRUE(w.OpenPath(take, true));
+  auto* d = WaitForDialog<NewSessionDialog>(&w, "new_session_dialog");
+  ASSERT_NE(d, nullptr);
+  EXPECT_EQ(d->layout(), take + "/layout.json");  // offered
+  EXPECT_EQ(d->rig(), take + "/rig_truth.json");
+  // A session folder that exists and is not a session is refused before anything runs.
+  TypeInto(d->session_edit(), QString::fromStdString(scratch.string()));
+  EXPECT_FALSE(d->ok_button()->isEnabled());
+  const QString session = QString::fromStdString((scratch / "take-session").string());
+  TypeInto(d->session_edit(), session);
+  EXPECT_TRUE(d->ok_button()->isEnabled());
+  QSignalSpy finished(&w, &MainWindow::trackJobFinished);
+  QTest::mouseClick(d->ok_button(), Qt::LeftButton);
+  EXPECT_TRUE(w.TrackJobRunning());
+  ASSERT_NE(w.track_progress(), nullptr);
+  ASSERT_TRUE(finished.wait(60000));
+  EXPECT_EQ(finished.takeFirst().at(0).toString().toStdString(), "");
+  ASSERT_TRUE(w.presenter()->IsOpen());
+  EXPECT_EQ(w.presenter()->SessionName(), "take-session");
+  EXPECT_TRUE(w.windowTitle().startsWith("take-session"));
+  EXPECT_NE(w.presenter()->rig(), nullptr);
+  EXPECT_EQ(w.presenter()->labels().size(), 60u);
+  // The same session the CLI writes (the same job).
+  const SessionData written = LoadSession(session.toStdString());
+  EXPECT_TRUE(written.tracks == LoadSession(FixtureSession()).tracks);
+
+  // Cancelled through the progress dialog: nothing is written.
+  const QString cancelled = QString::fromStdString((scratch / "cancelled-session").string());
+  ASSERT_TRUE(w.StartTrackJob(take, take + "/layout.json", take + "/rig_truth.json", cancelled, "face"));
+  QPushButton* cancel = w.track_progress()->findChild<QPushButton*>();
+  ASSERT_NE(cancel, nullptr);
+  QTest::mouseClick(cancel, Qt::LeftButton);
+  ASSERT_TRUE(finished.wait(60000));
+  EXPECT_FALSE(finished.takeFirst().at(0).toString().isEmpty());
+  EXPECT_FALSE(fs::exists(cancelled.toStdString() + "/session.json"));
+  EXPECT_EQ(w.presenter()->SessionName(), "take-session");  // the open one stays
 }
 
 // A GUI process killed with SIGKILL loses no acknowledged edit.

@@ -1,5 +1,6 @@
 // mirrorcap-gui: the operator application (docs/gui.md).
-//   mirrorcap-gui [session-dir]
+//   mirrorcap-gui [session-dir | video | image-folder]   (a take without a session: the
+//                                                        new-session dialog tracks it first)
 // Options for scripts (scripts/gui_screenshots.sh) and tests:
 //   --size WxH            window size (default: the last one, or 1600x960)
 //   --do a,b,...          trigger these actions (shortcut table ids) once the frame is shown
@@ -64,7 +65,7 @@ int main(int argc, char** argv) {
       const QStringList wh = next().split('x');
       if (wh.size() == 2) size = QSize(wh[0].toInt(), wh[1].toInt());
     } else if (a == "--help" || a == "-h") {
-      std::printf("usage: mirrorcap-gui [session-dir] [--size WxH] [--screenshot FILE] ...\n");
+      std::printf("usage: mirrorcap-gui [session-dir | video | image-folder] [--size WxH] [--screenshot FILE] ...\n");
       return 0;
     } else if (a.startsWith("--")) {
       std::fprintf(stderr, "mirrorcap-gui: error: unknown option %s\n", qPrintable(a));
@@ -77,7 +78,7 @@ int main(int argc, char** argv) {
   MainWindow window;
   if (size.isValid()) window.resize(size);
   window.show();
-  if (!session.isEmpty() && !window.OpenSession(session, !screenshot.isEmpty() || selftest_moves >= 0)) {
+  if (!session.isEmpty() && !window.OpenPath(session, !screenshot.isEmpty() || selftest_moves >= 0)) {
     if (selftest_moves >= 0 || !screenshot.isEmpty()) return 2;
   }
   auto* presenter = window.presenter();
@@ -114,7 +115,9 @@ int main(int argc, char** argv) {
     }
     WaitFor([&] { return !presenter->IsOpen() || presenter->image_frame() == presenter->frame(); }, 5000);
     Pump(delay_ms > 0 ? 700 : 200);
-    const bool ok = window.grab().save(screenshot);
+    // A dialog over the window (the new-take dialog) is what the screen shows: grab it.
+    QWidget* modal = QApplication::activeModalWidget();
+    const bool ok = (modal && modal != &window ? modal->grab() : window.grab()).save(screenshot);
     std::printf("%s %s\n", ok ? "saved" : "could not save", qPrintable(screenshot));
     return ok ? 0 : 1;
   }

@@ -43,6 +43,7 @@
 #include <QVBoxLayout>
 
 #include "mirrorcap/jobs/track_job.h"
+#include "mirrorcap/ui/new_session_dialog.h"
 #include "mirrorcap/ui/presenter.h"
 #include "mirrorcap/ui/shortcuts.h"
 #include "mirrorcap/ui/widgets.h"
@@ -93,6 +94,16 @@ void ApplyTheme() {
   p.setColor(QPalette::Disabled, QPalette::WindowText, QColor(120, 122, 128));
   QApplication::setPalette(p);
 }
+
+struct MainWindow::TrackRun {
+  std::shared_ptr<JobContext> context = std::make_shared<JobContext>();
+  std::thread worker;
+  std::atomic<bool> done{false};
+  std::string error;  // set by the worker before `done`
+  QString session, what;
+  QProgressDialog* progress = nullptr;
+  QTimer* poll = nullptr;
+};
 
 MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   presenter_ = new SessionPresenter(this);
@@ -164,7 +175,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   if (!restoreGeometry(settings.value("window/geometry").toByteArray())) resize(1600, 960);
 }
 
-MainWindow::~MainWindow() = default;
+MainWindow::~MainWindow() {
+  if (track_) {  // a closing window drops an unfinished track job (the job writes nothing then)
+    track_->context->Cancel();
+    track_->worker.join();
+  }
+}
 
 void MainWindow::BuildStartPage() {
   start_page_ = new QWidget(stack_);
@@ -516,45 +532,104 @@ void MainWindow::OpenExample() {
     return;
   }
   QDir().mkpath(QFileInfo(dir).absolutePath());
+  StartTrackJob(take, take + "/layout.json", take + "/rig_truth.json", dir, tr("the bundled example"));
+}
+
+bool MainWindow::OpenPath(const QString& path, bool quiet) {
+  const QFileInfo info(path);
+  if (info.isDir() && QFileInfo::exists(path + "/session.json")) return OpenSession(path, quiet);
+  if (info.exists()) return StartNewSession(path) != nullptr;
+  const QString error = tr("%1 does not exist").arg(path);
+  if (quiet) statusBar()->showMessage(QStringLiteral("⚠ ") + error);
+  else QMessageBox::warning(this, tr("Cannot open"), error);
+  return false;
+}
+
+NewSessionDialog* MainWindow::StartNewSession(const QString& take) {
+  auto* d = new NewSessionDialog(take, this);
+  d->setAttribute(Qt::WA_DeleteOnClose);
+  connect(d, &QDialog::accepted, this, [this, d] {
+    StartTrackJob(d->take(), d->layout(), d->rig(), d->session(), QFileInfo(d->take()).fileName());
+  });
+  d->open();  // window-modal, returns at once: the event loop (and tests) keep running
+  return d;
+}
+
+QProgressDialog* MainWindow::track_progress() const { return track_ ? track_->progress : nullptr; }
+
+void MainWindow::CancelTrackJob() {
+  if (track_) track_->context->Cancel();
+}
+
+bool MainWindow::StartTrackJob(const QString& input, const QString& layout, const QString& rig,
+                               const QString& session, const QString& what) {
+  if (track_) {
+    statusBar()->showMessage(tr("⚠ a track job is running"), 8000);
+    return false;
+  }
   TrackJobOptions options;
-  options.input = S(take);
-  options.layout = S(take + "/layout.json");
-  options.rig = S(take + "/rig_truth.json");
-  options.session = S(dir);
-  auto context = std::make_shared<JobContext>();
-  auto error = std::make_shared<std::string>();
-  auto done = std::make_shared<std::atomic<bool>>(false);
-  QProgressDialog progress(tr("Tracking the bundled example ..."), tr("Cancel"), 0, 0, this);
-  progress.setWindowModality(Qt::WindowModal);
-  progress.setMinimumDuration(0);
-  std::thread worker([options, context, error, done] {
+  options.input = S(input);
+  options.layout = S(layout);
+  options.rig = S(rig);
+  options.session = S(session);
+  std::string why;
+  if (!options.Check(&why)) {
+    QMessageBox::warning(this, tr("Cannot track %1").arg(what), Q(why));
+    return false;
+  }
+  track_ = std::make_unique<TrackRun>();
+  TrackRun* run = track_.get();
+  run->session = session;
+  run->what = what;
+  run->progress = new QProgressDialog(tr("Tracking %1 ...").arg(what), tr("Cancel"), 0, 0, this);
+  run->progress->setObjectName("track_progress");
+  run->progress->setWindowModality(Qt::WindowModal);
+  run->progress->setMinimumDuration(0);
+  run->progress->setAutoReset(false);
+  run->progress->setAutoClose(false);
+  run->progress->setMinimumWidth(420);
+  connect(run->progress, &QProgressDialog::canceled, this, [run] { run->context->Cancel(); });
+  run->worker = std::thread([options, run] {
     try {
-      const TrackJobSummary s = RunTrackJob(options, *context);
-      if (!s.IsUsable()) *error = s.message;
+      const TrackJobSummary s = RunTrackJob(options, *run->context);
+      if (!s.IsUsable()) run->error = s.message.empty() ? std::string("cancelled") : s.message;
     } catch (const std::exception& e) {
-      *error = e.what();
+      run->error = e.what();
     }
-    done->store(true);
+    run->done.store(true);
   });
-  QTimer poll;
-  connect(&poll, &QTimer::timeout, this, [&] {
-    const JobProgress p = context->Snapshot();
-    progress.setLabelText(tr("Tracking the bundled example: %1").arg(Q(p.stage)));
-    progress.setMaximum(std::max(0, p.total));
-    progress.setValue(p.done);
-    if (done->load()) progress.reset();
+  // The worker only sets flags; the GUI thread polls them (no Qt object crosses threads).
+  run->poll = new QTimer(this);
+  connect(run->poll, &QTimer::timeout, this, [this, run] {
+    const JobProgress p = run->context->Snapshot();
+    run->progress->setLabelText(tr("Tracking %1: %2").arg(run->what, Q(p.stage)));
+    run->progress->setMaximum(std::max(0, p.total));
+    run->progress->setValue(std::max(0, p.done));
+    if (run->done.load()) OnTrackJobDone();
   });
-  connect(&progress, &QProgressDialog::canceled, this, [context] { context->Cancel(); });
-  poll.start(50);
-  while (!done->load()) QCoreApplication::processEvents(QEventLoop::AllEvents, 50);
-  poll.stop();
-  worker.join();
-  progress.reset();
-  if (!error->empty()) {
-    QMessageBox::warning(this, tr("The example could not be tracked"), Q(*error));
+  run->poll->start(50);
+  run->progress->show();
+  return true;
+}
+
+void MainWindow::OnTrackJobDone() {
+  std::unique_ptr<TrackRun> run = std::move(track_);
+  run->worker.join();
+  run->poll->stop();
+  run->poll->deleteLater();
+  run->progress->hide();
+  run->progress->deleteLater();
+  const QString error = Q(run->error);
+  if (!error.isEmpty()) {
+    if (run->context->cancelled())
+      statusBar()->showMessage(tr("tracking %1 cancelled: nothing written").arg(run->what), 10000);
+    else
+      QMessageBox::warning(this, tr("%1 could not be tracked").arg(run->what), error);
+    Q_EMIT trackJobFinished(error);
     return;
   }
-  OpenSession(dir);
+  OpenSession(run->session);
+  Q_EMIT trackJobFinished(QString());
 }
 
 void MainWindow::AddRecent(const QString& dir) {
@@ -652,74 +727,104 @@ bool MainWindow::Fill(bool spline, int max_gap, bool selected_only) {
                               selected_only ? presenter_->selected() : std::string());
 }
 
+// The correction dialogs open window-modal and return at once (QDialog::open): the answer
+// arrives through accepted(), the dialog deletes itself when closed, and tests find it by its
+// object name and fill it like a person would.
+namespace {
+QDialog* NewDialog(QWidget* parent, const char* name, const QString& title) {
+  auto* d = new QDialog(parent);
+  d->setObjectName(name);
+  d->setAttribute(Qt::WA_DeleteOnClose);
+  d->setWindowTitle(title);
+  return d;
+}
+QDialogButtonBox* OkCancel(QDialog* d) {
+  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, d);
+  QObject::connect(buttons, &QDialogButtonBox::accepted, d, &QDialog::accept);
+  QObject::connect(buttons, &QDialogButtonBox::rejected, d, &QDialog::reject);
+  return buttons;
+}
+}  // namespace
+
 void MainWindow::RelabelDialog() {
-  bool ok = false;
-  const QString to = QInputDialog::getText(
-      this, tr("Relabel"), tr("New label for %1 (in every view and frame):").arg(Q(presenter_->selected())),
-      QLineEdit::Normal, Q(presenter_->selected()), &ok);
-  if (ok && !to.trimmed().isEmpty()) RelabelSelected(to);
+  auto* d = new QInputDialog(this);
+  d->setObjectName("relabel_dialog");
+  d->setAttribute(Qt::WA_DeleteOnClose);
+  d->setWindowTitle(tr("Relabel"));
+  d->setLabelText(tr("New label for %1 (in every view and frame):").arg(Q(presenter_->selected())));
+  d->setTextValue(Q(presenter_->selected()));
+  connect(d, &QInputDialog::textValueSelected, this, [this](const QString& to) {
+    if (!to.trimmed().isEmpty()) RelabelSelected(to);
+  });
+  d->open();
 }
 
 void MainWindow::MergeDialog() {
-  QDialog d(this);
-  d.setWindowTitle(tr("Merge into %1").arg(Q(presenter_->selected())));
-  auto* form = new QFormLayout(&d);
-  auto* marker = new QComboBox(&d);
+  QDialog* d = NewDialog(this, "merge_dialog", tr("Merge into %1").arg(Q(presenter_->selected())));
+  auto* form = new QFormLayout(d);
+  auto* marker = new QComboBox(d);
+  marker->setObjectName("marker");
   marker->addItems(OtherMarkers());
-  auto* scope = new QComboBox(&d);
+  auto* scope = new QComboBox(d);
+  scope->setObjectName("scope");
   scope->addItems({tr("every view"), tr("the active view only")});
   form->addRow(tr("absorb marker"), marker);
   form->addRow(tr("in"), scope);
-  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, &d);
-  form->addRow(buttons);
-  connect(buttons, &QDialogButtonBox::accepted, &d, &QDialog::accept);
-  connect(buttons, &QDialogButtonBox::rejected, &d, &QDialog::reject);
-  if (d.exec() == QDialog::Accepted) MergeIntoSelected(marker->currentText(), scope->currentIndex() == 1);
+  form->addRow(OkCancel(d));
+  connect(d, &QDialog::accepted, this, [this, marker, scope] {
+    MergeIntoSelected(marker->currentText(), scope->currentIndex() == 1);
+  });
+  d->open();
 }
 
 void MainWindow::SwapDialog() {
-  QDialog d(this);
-  d.setWindowTitle(tr("Swap %1 in %2")
-                       .arg(Q(presenter_->selected()),
-                            Q(presenter_->layout().views[presenter_->active_view()].name)));
-  auto* form = new QFormLayout(&d);
-  auto* marker = new QComboBox(&d);
+  QDialog* d = NewDialog(this, "swap_dialog",
+                         tr("Swap %1 in %2")
+                             .arg(Q(presenter_->selected()),
+                                  Q(presenter_->layout().views[presenter_->active_view()].name)));
+  auto* form = new QFormLayout(d);
+  auto* marker = new QComboBox(d);
+  marker->setObjectName("marker");
   marker->addItems(OtherMarkers());
-  auto* from = new QSpinBox(&d);
-  auto* to = new QSpinBox(&d);
+  auto* from = new QSpinBox(d);
+  from->setObjectName("from");
+  auto* to = new QSpinBox(d);
+  to->setObjectName("to");
   for (QSpinBox* s : {from, to}) s->setRange(presenter_->FirstFrame(), presenter_->LastFrame());
   from->setValue(presenter_->frame());
   to->setValue(presenter_->LastFrame());
   form->addRow(tr("with marker"), marker);
   form->addRow(tr("from frame"), from);
   form->addRow(tr("to frame"), to);
-  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, &d);
-  form->addRow(buttons);
-  connect(buttons, &QDialogButtonBox::accepted, &d, &QDialog::accept);
-  connect(buttons, &QDialogButtonBox::rejected, &d, &QDialog::reject);
-  if (d.exec() == QDialog::Accepted) SwapSelected(marker->currentText(), from->value(), to->value());
+  form->addRow(OkCancel(d));
+  connect(d, &QDialog::accepted, this, [this, marker, from, to] {
+    SwapSelected(marker->currentText(), from->value(), to->value());
+  });
+  d->open();
 }
 
 void MainWindow::FillDialog() {
-  QDialog d(this);
-  d.setWindowTitle(tr("Fill gaps"));
-  auto* form = new QFormLayout(&d);
-  auto* method = new QComboBox(&d);
+  QDialog* d = NewDialog(this, "fill_dialog", tr("Fill gaps"));
+  auto* form = new QFormLayout(d);
+  auto* method = new QComboBox(d);
+  method->setObjectName("method");
   method->addItems({tr("linear"), tr("spline (cubic Hermite)")});
-  auto* gap = new QSpinBox(&d);
+  auto* gap = new QSpinBox(d);
+  gap->setObjectName("max_gap");
   gap->setRange(1, 1000);
   gap->setValue(10);
-  auto* scope = new QComboBox(&d);
+  auto* scope = new QComboBox(d);
+  scope->setObjectName("scope");
   scope->addItem(tr("every marker"));
   if (!presenter_->selected().empty()) scope->addItem(tr("only %1").arg(Q(presenter_->selected())));
   form->addRow(tr("method"), method);
   form->addRow(tr("longest gap, frames"), gap);
   form->addRow(tr("markers"), scope);
-  auto* buttons = new QDialogButtonBox(QDialogButtonBox::Ok | QDialogButtonBox::Cancel, &d);
-  form->addRow(buttons);
-  connect(buttons, &QDialogButtonBox::accepted, &d, &QDialog::accept);
-  connect(buttons, &QDialogButtonBox::rejected, &d, &QDialog::reject);
-  if (d.exec() == QDialog::Accepted) Fill(method->currentIndex() == 1, gap->value(), scope->currentIndex() == 1);
+  form->addRow(OkCancel(d));
+  connect(d, &QDialog::accepted, this, [this, method, gap, scope] {
+    Fill(method->currentIndex() == 1, gap->value(), scope->currentIndex() == 1);
+  });
+  d->open();
 }
 
 void MainWindow::resizeEvent(QResizeEvent* e) {

@@ -1,12 +1,15 @@
 #include "mirrorcap/ui/presenter.h"
 
 #include <algorithm>
+#include <cmath>
 #include <chrono>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
 
+#include <QElapsedTimer>
 #include <QMetaObject>
+#include <QTimer>
 #include <opencv2/imgproc.hpp>
 
 #include "mirrorcap/capture/frame_cache.h"
@@ -16,6 +19,7 @@
 #include "mirrorcap/jobs/track_job.h"
 #include "mirrorcap/tracking/association.h"
 #include "mirrorcap/tracking/detector.h"
+#include "mirrorcap/trajectories/frame_review.h"
 
 namespace fs = std::filesystem;
 
@@ -25,6 +29,8 @@ namespace {
 constexpr int kStatusCount = static_cast<int>(TrackStatus::kPartial) + 1;
 constexpr int kPrefetchFrames = 8;     // decoded ahead in the direction of motion
 constexpr double kSnapRadiusPx = 8.0;  // a click snaps to a detected dot this close, px
+constexpr int kCheckSliceMs = 8;       // background review checks per idle tick, ms: the
+                                       // window stays responsive while a long take is checked
 
 size_t CacheBudgetBytes() {
   // 256 MiB, or MIRRORCAP_GUI_CACHE_MB.
@@ -149,7 +155,11 @@ struct SessionPresenter::Job {
   std::string error;
 };
 
-SessionPresenter::SessionPresenter(QObject* parent) : QObject(parent) {}
+SessionPresenter::SessionPresenter(QObject* parent) : QObject(parent) {
+  check_timer_ = new QTimer(this);
+  check_timer_->setInterval(0);  // runs whenever the event loop is idle
+  connect(check_timer_, &QTimer::timeout, this, [this] { CheckInBackground(); });
+}
 
 SessionPresenter::~SessionPresenter() { Close(); }
 
@@ -184,8 +194,12 @@ bool SessionPresenter::Open(const QString& dir, QString* error) {
   selected_.clear();
   active_view_ = std::max(0, layout().ViewIndex("front"));
   retracked_frames_.clear();
+  retracked_by_marker_.clear();
   flagged_.assign(last_frame_ - first_frame_ + 1, std::vector<int>(kStatusCount, 0));
   ReindexFrames(first_frame_, last_frame_);
+  checks_.assign(last_frame_ - first_frame_ + 1, FrameChecks());
+  check_cursor_ = 0;
+  check_timer_->start();
   listener_ = session_->model().Subscribe([this](const TracksChange& c) { OnModelChange(c); });
 
   fs::path input = session_->config().input;
@@ -226,6 +240,8 @@ void SessionPresenter::Close() {
   loader_.reset();
   ++generation_;
   detector_.reset();
+  check_timer_->stop();
+  checks_.clear();
   if (session_) {
     session_->model().Unsubscribe(listener_);
     try {
@@ -257,14 +273,119 @@ void SessionPresenter::OnImage(int frame, QImage image, cv::Mat bgr) {
   Q_EMIT imageReady(frame);
 }
 
-int SessionPresenter::NextFlaggedFrame(int direction) const {
+int SessionPresenter::NextFlaggedFrame(int direction) {
   for (int f = frame_ + direction; f >= first_frame_ && f <= last_frame_; f += direction)
     if (!flagged_.empty()) {
       const auto& counts = flagged_[f - first_frame_];
       for (int s = 0; s < kStatusCount; ++s)
         if (counts[s] > 0) return f;
+      if (SwapSuspectsAt(f) > 0) return f;  // a likely label swap needs a person too
     }
   return -1;
+}
+
+const std::vector<int>& SessionPresenter::RetrackedFrames(const std::string& marker) const {
+  static const std::vector<int> kNone;
+  const auto it = retracked_by_marker_.find(marker);
+  return it == retracked_by_marker_.end() ? kNone : it->second;
+}
+
+SessionPresenter::FrameChecks& SessionPresenter::Checks(int frame, bool residuals) {
+  FrameChecks& c = checks_[frame - first_frame_];
+  if (!c.suspects_done || (residuals && !c.residuals_done)) {
+    const std::vector<Observation> rows = tracks().AtFrame(frame);
+    if (!c.suspects_done) {
+      // Each mirror view against the front view (the layout's first real view).
+      const auto& views = layout().views;
+      c.suspects.assign(views.size(), {});
+      int front = -1;
+      std::vector<std::string> mirrors;
+      std::vector<int> mirror_index;
+      for (int v = 0; v < int(views.size()); ++v) {
+        if (!views[v].mirror && front < 0) front = v;
+        if (views[v].mirror) mirrors.push_back(views[v].name), mirror_index.push_back(v);
+      }
+      if (front >= 0 && !mirrors.empty()) {
+        const auto found = FrameWindingSuspects(rows, views[front].name, mirrors);
+        for (size_t i = 0; i < found.size(); ++i)
+          for (const WindingSuspect& w : found[i]) c.suspects[mirror_index[i]].push_back(w.marker);
+      }
+      c.suspects_done = true;
+    }
+    if (residuals && !c.residuals_done) {
+      c.residual_px.clear();
+      c.worst_px = std::numeric_limits<double>::quiet_NaN();
+      if (const Rig* r = rig()) {
+        try {
+          const auto res = FrameResiduals(*r, rows, labels());
+          for (const MarkerResidual& m : res)
+            if (std::isfinite(m.worst_px)) c.residual_px[m.marker] = m.worst_px;
+          c.worst_px = WorstResidualPx(res);
+        } catch (const std::exception&) {
+          // A rig that does not fit the rows (view names): no residuals, nothing to show.
+        }
+      }
+      c.residuals_done = true;
+    }
+  }
+  return c;
+}
+
+void SessionPresenter::InvalidateChecks(int first, int last) {
+  first = std::max(first, first_frame_);
+  last = std::min(last, last_frame_);
+  if (checks_.empty() || first > last) return;
+  for (int f = first; f <= last; ++f) checks_[f - first_frame_] = FrameChecks();
+  check_cursor_ = std::min(check_cursor_, first - first_frame_);
+  check_timer_->start();
+}
+
+void SessionPresenter::CheckInBackground() {
+  if (!session_ || checks_.empty()) {
+    check_timer_->stop();
+    return;
+  }
+  QElapsedTimer t;
+  t.start();
+  const int n = int(checks_.size());
+  const int before = check_cursor_;
+  while (check_cursor_ < n && t.elapsed() < kCheckSliceMs) {
+    Checks(first_frame_ + check_cursor_, true);
+    ++check_cursor_;
+  }
+  if (check_cursor_ > before) Q_EMIT checksUpdated();
+  if (check_cursor_ >= n) check_timer_->stop();
+}
+
+double SessionPresenter::ResidualPx(const std::string& marker) {
+  if (!session_ || checks_.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const FrameChecks& c = Checks(frame_, true);
+  const auto it = c.residual_px.find(marker);
+  return it == c.residual_px.end() ? std::numeric_limits<double>::quiet_NaN() : it->second;
+}
+
+double SessionPresenter::WorstResidualAt(int frame) const {
+  if (frame < first_frame_ || frame > last_frame_ || checks_.empty())
+    return std::numeric_limits<double>::quiet_NaN();
+  return checks_[frame - first_frame_].worst_px;
+}
+
+bool SessionPresenter::ResidualKnownAt(int frame) const {
+  return frame >= first_frame_ && frame <= last_frame_ && !checks_.empty() &&
+         checks_[frame - first_frame_].residuals_done;
+}
+
+bool SessionPresenter::SwapSuspect(int view, const std::string& marker) {
+  if (!session_ || checks_.empty() || view < 0 || view >= int(layout().views.size())) return false;
+  const auto& s = Checks(frame_, false).suspects[view];
+  return std::binary_search(s.begin(), s.end(), marker);
+}
+
+int SessionPresenter::SwapSuspectsAt(int frame) {
+  if (!session_ || checks_.empty() || frame < first_frame_ || frame > last_frame_) return 0;
+  int n = 0;
+  for (const auto& s : Checks(frame, false).suspects) n += int(s.size());
+  return n;
 }
 
 const std::vector<int>& SessionPresenter::FlaggedAt(int frame) const {
@@ -295,9 +416,13 @@ void SessionPresenter::ReindexFrames(int first, int last) {
 void SessionPresenter::OnModelChange(const TracksChange& change) {
   if (change.edit && change.cause != TracksChange::Cause::kReset) {
     const auto [a, b] = change.edit->FrameRange();
-    if (a <= b) ReindexFrames(a, b);
+    if (a <= b) {
+      ReindexFrames(a, b);
+      InvalidateChecks(a, b);
+    }
   } else {
     ReindexFrames(first_frame_, last_frame_);
+    InvalidateChecks(first_frame_, last_frame_);
   }
   const auto& l = labels();
   if (!selected_.empty() && std::find(l.begin(), l.end(), selected_) == l.end()) {
@@ -562,10 +687,19 @@ void SessionPresenter::OnRetrackDone() {
     try {
       session_->model().Apply(r.edit);
       std::vector<int> frames;
-      for (const ObservationChange& c : r.edit.changes) frames.push_back(c.frame);
-      std::sort(frames.begin(), frames.end());
-      frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+      std::map<std::string, std::vector<int>> by_marker;
+      for (const ObservationChange& c : r.edit.changes) {
+        frames.push_back(c.frame);
+        by_marker[c.marker].push_back(c.frame);
+      }
+      auto unique_sorted = [](std::vector<int>& v) {
+        std::sort(v.begin(), v.end());
+        v.erase(std::unique(v.begin(), v.end()), v.end());
+      };
+      unique_sorted(frames);
+      for (auto& [marker, f] : by_marker) unique_sorted(f);
       retracked_frames_ = std::move(frames);
+      retracked_by_marker_ = std::move(by_marker);
       Q_EMIT tracksChanged();
     } catch (const std::exception& e) {
       message = QStringLiteral("re-track not applied: %1").arg(QString::fromStdString(e.what()));

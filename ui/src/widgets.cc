@@ -23,6 +23,16 @@ namespace {
 constexpr int kStatusCount = static_cast<int>(TrackStatus::kPartial) + 1;
 const QColor kPaneBackground(24, 25, 28);
 const QColor kAccent(61, 143, 214);
+const QColor kSuspect(224, 64, 251);  // likely label swap (winding kept in a mirror)
+constexpr int kResidualLaneH = 12;    // timeline lane of the frame's worst residual, px
+constexpr double kResidualGoodPx = 0.5, kResidualBadPx = 2.0;  // colour ramp of residuals
+
+// Green below kResidualGoodPx, red from kResidualBadPx, yellow between.
+QColor ResidualColor(double px) {
+  if (px <= kResidualGoodPx) return QColor(102, 187, 106);
+  if (px >= kResidualBadPx) return QColor(239, 83, 80);
+  return QColor(255, 202, 40);
+}
 constexpr double kPickRadius = 8;  // widget px: a click this close to a marker picks it
 
 QString Q(const std::string& s) { return QString::fromStdString(s); }
@@ -133,10 +143,13 @@ void ViewPane::paintEvent(QPaintEvent*) {
   if (presenter_->image_frame() == presenter_->frame() && !presenter_->image().isNull()) {
     p.save();
     p.setTransform(t);
-    p.setRenderHint(QPainter::SmoothPixmapTransform, std::abs(t.m22()) < 3);  // sharp pixels when zoomed
+    // Smooth only while an image pixel covers fewer than 3 device pixels (HiDPI: the painter
+    // draws the full-resolution image at device pixels, so 200 % stays as sharp as 100 %).
+    p.setRenderHint(QPainter::SmoothPixmapTransform, std::abs(t.m22()) * devicePixelRatioF() < 3);
     p.setClipRect(roi_);
     p.drawImage(QPointF(-0.5, -0.5), presenter_->image());
     p.restore();
+    painted_frame_ = presenter_->frame();
   } else {
     p.setPen(QColor(140, 140, 140));
     p.drawText(rect(), Qt::AlignCenter, tr("loading frame %1 ...").arg(presenter_->frame()));
@@ -198,10 +211,16 @@ void ViewPane::paintEvent(QPaintEvent*) {
     p.setPen(Qt::NoPen);
     p.setBrush(c);
     p.drawEllipse(w, 1.2, 1.2);
-    if (labels || selected) {
+    const bool suspect = mirror_ && presenter_->SwapSuspect(view_, label);
+    if (suspect) {  // a likely left/right label swap: a dashed magenta square around it
+      p.setPen(QPen(kSuspect, 1.6, Qt::DashLine));
+      p.setBrush(Qt::NoBrush);
+      p.drawRect(QRectF(w - QPointF(12, 12), QSizeF(24, 24)));
+    }
+    if (labels || selected || suspect) {
       p.setFont(selected ? bold : small);
-      p.setPen(selected ? QColor(255, 255, 255) : c.lighter(115));
-      p.drawText(w + QPointF(7, -5), Q(label));
+      p.setPen(selected ? QColor(255, 255, 255) : suspect ? kSuspect : c.lighter(115));
+      p.drawText(w + QPointF(7, -5), suspect ? Q(label) + QStringLiteral(" ⇄?") : Q(label));
     }
   }
 
@@ -341,10 +360,13 @@ TimelineWidget::TimelineWidget(SessionPresenter* presenter, QWidget* parent)
   layout->setContentsMargins(8, 4, 8, 4);
   layout->setSpacing(2);
   lane_ = new QWidget(this);
-  lane_->setMinimumHeight(34);
+  lane_->setMinimumHeight(34 + kResidualLaneH + 4);
   lane_->setCursor(Qt::PointingHandCursor);
   lane_->installEventFilter(this);
-  lane_->setToolTip(tr("Flagged observations per frame (colour = status); click to jump"));
+  lane_->setToolTip(tr("Top: flagged observations per frame (colour = status), magenta dots: "
+                       "likely label swaps, cyan: frames the last re-track changed (white: "
+                       "for the selected marker). Bottom: the frame's worst reprojection "
+                       "residual (green < 0.5 px, yellow, red > 2 px). Click to jump"));
   auto* row = new QHBoxLayout;
   slider_ = new QSlider(Qt::Horizontal, this);
   slider_->setFocusPolicy(Qt::NoFocus);  // the window's shortcuts own the arrow keys
@@ -359,6 +381,8 @@ TimelineWidget::TimelineWidget(SessionPresenter* presenter, QWidget* parent)
   connect(presenter_, &SessionPresenter::frameChanged, this, [this] { Sync(); });
   connect(presenter_, &SessionPresenter::sessionOpened, this, [this] { Sync(); });
   connect(presenter_, &SessionPresenter::tracksChanged, this, [this] { Sync(); });
+  connect(presenter_, &SessionPresenter::checksUpdated, lane_, [this] { lane_->update(); });
+  connect(presenter_, &SessionPresenter::selectionChanged, lane_, [this] { lane_->update(); });
 }
 
 void TimelineWidget::Sync() {
@@ -367,11 +391,17 @@ void TimelineWidget::Sync() {
   slider_->setRange(presenter_->FirstFrame(), presenter_->LastFrame());
   slider_->setValue(presenter_->frame());
   slider_->setPageStep(10);
-  label_->setText(tr("frame %1 of %2..%3 · %4 flagged")
-                      .arg(presenter_->frame())
-                      .arg(presenter_->FirstFrame())
-                      .arg(presenter_->LastFrame())
-                      .arg(presenter_->FlaggedTotal()));
+  QString text = tr("frame %1 of %2..%3 · %4 flagged")
+                     .arg(presenter_->frame())
+                     .arg(presenter_->FirstFrame())
+                     .arg(presenter_->LastFrame())
+                     .arg(presenter_->FlaggedTotal());
+  if (presenter_->rig()) {
+    presenter_->ResidualPx("");  // computes this frame's checks
+    const double worst = presenter_->WorstResidualAt(presenter_->frame());
+    if (std::isfinite(worst)) text += tr(" · worst residual %1 px").arg(worst, 0, 'f', 2);
+  }
+  label_->setText(text);
   lane_->update();
 }
 
@@ -405,7 +435,7 @@ void TimelineWidget::PaintLane() {
   if (!presenter_->IsOpen()) return;
   const int first = presenter_->FirstFrame(), n = presenter_->LastFrame() - first + 1;
   const double w = double(lane_->width()) / n;
-  const int h = lane_->height();
+  const int h = lane_->height() - kResidualLaneH - 4;  // the flagged lane; residuals below
   int peak = 1;
   for (int f = first; f < first + n; ++f) {
     int sum = 0;
@@ -415,28 +445,56 @@ void TimelineWidget::PaintLane() {
   // Frame ticks.
   p.setPen(QColor(48, 50, 55));
   if (w >= 4)
-    for (int i = 0; i <= n; ++i) p.drawLine(QPointF(i * w, 0), QPointF(i * w, h));
+    for (int i = 0; i <= n; ++i) p.drawLine(QPointF(i * w, 0), QPointF(i * w, lane_->height()));
   const double bar_h = h - 8;
+  const double inset = std::min(1.0, w * 0.1), bar_w = std::max(1.0, w - 2 * inset);
   for (int i = 0; i < n; ++i) {
     const std::vector<int>& counts = presenter_->FlaggedAt(first + i);
     double y = h - 5;
     for (int s = 0; s < kStatusCount; ++s) {
       if (counts[s] == 0) continue;
       const double seg = std::max(3.0, bar_h * counts[s] / peak);
-      p.fillRect(QRectF(i * w + std::min(1.0, w * 0.1), y - seg, std::max(1.0, w - 2 * std::min(1.0, w * 0.1)), seg),
-                 StatusColor(static_cast<TrackStatus>(s)));
+      p.fillRect(QRectF(i * w + inset, y - seg, bar_w, seg), StatusColor(static_cast<TrackStatus>(s)));
       y -= seg;
     }
   }
-  // Frames the last re-track changed: a cyan strip at the bottom.
+  // Likely label swaps: a magenta dot at the top of the frame.
+  p.setRenderHint(QPainter::Antialiasing);
+  for (int i = 0; i < n; ++i)
+    if (presenter_->SwapSuspectsAt(first + i) > 0) {
+      p.setPen(Qt::NoPen);
+      p.setBrush(kSuspect);
+      p.drawEllipse(QPointF(i * w + w / 2, 4), 2.5, 2.5);
+    }
+  p.setRenderHint(QPainter::Antialiasing, false);
+  // Frames the last re-track changed: a cyan strip at the bottom; the selected marker's own
+  // re-tracked frames brighter above it.
   for (int f : presenter_->RetrackedFrames())
     if (f >= first && f < first + n)
       p.fillRect(QRectF((f - first) * w, h - 3, std::max(1.0, w), 3), QColor(0, 229, 255));
+  if (!presenter_->selected().empty())
+    for (int f : presenter_->RetrackedFrames(presenter_->selected()))
+      if (f >= first && f < first + n)
+        p.fillRect(QRectF((f - first) * w, h - 6, std::max(1.0, w), 3), QColor(255, 255, 255));
+  // The frame's worst reprojection residual: bar height on a 0 .. max(2 px, peak) scale.
+  const QRectF res_lane(0, h + 2, lane_->width(), kResidualLaneH);
+  p.fillRect(res_lane, QColor(30, 31, 35));
+  double res_peak = kResidualBadPx;
+  for (int i = 0; i < n; ++i) {
+    const double r = presenter_->WorstResidualAt(first + i);
+    if (std::isfinite(r)) res_peak = std::max(res_peak, r);
+  }
+  for (int i = 0; i < n; ++i) {
+    const double r = presenter_->WorstResidualAt(first + i);
+    if (!std::isfinite(r)) continue;
+    const double bh = std::max(1.5, res_lane.height() * r / res_peak);
+    p.fillRect(QRectF(i * w + inset, res_lane.bottom() - bh, bar_w, bh), ResidualColor(r));
+  }
   // The current frame.
   const double x = (presenter_->frame() - first) * w;
   p.setPen(QPen(QColor(255, 255, 255), 1.5));
   p.setBrush(QColor(255, 255, 255, 40));
-  p.drawRect(QRectF(x, 0.75, std::max(2.0, w), h - 1.5));
+  p.drawRect(QRectF(x, 0.75, std::max(2.0, w), lane_->height() - 1.5));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -483,6 +541,7 @@ void MarkerTableModel::Rebuild() {
 }
 
 void MarkerTableModel::FrameChanged() {
+  // The per-frame columns: the statuses and the residual (not the share measured).
   if (!labels_.empty())
     Q_EMIT dataChanged(index(0, 1), index(rowCount() - 1, columnCount() - 2));
 }
@@ -493,7 +552,7 @@ int MarkerTableModel::rowCount(const QModelIndex& parent) const {
 
 int MarkerTableModel::columnCount(const QModelIndex& parent) const {
   if (parent.isValid() || !presenter_->IsOpen()) return 0;
-  return int(presenter_->layout().views.size()) + 2;
+  return int(presenter_->layout().views.size()) + 3;  // marker, views, residual, measured
 }
 
 double MarkerTableModel::MeasuredShare(const std::string& marker) const {
@@ -515,18 +574,39 @@ QVariant MarkerTableModel::data(const QModelIndex& index, int role) const {
     if (role == Qt::DisplayRole) return Q(label);
     return {};
   }
-  if (col == views + 1) {
+  if (col == views + 1) {  // the reprojection residual at this frame, computed in the core
+    const double r = presenter_->ResidualPx(label);
+    if (role == Qt::DisplayRole) return std::isfinite(r) ? QString::number(r, 'f', 2) : QStringLiteral("–");
+    if (role == Qt::TextAlignmentRole) return int(Qt::AlignRight | Qt::AlignVCenter);
+    if (role == Qt::ForegroundRole) return std::isfinite(r) ? ResidualColor(r) : QColor(110, 110, 110);
+    if (role == Qt::UserRole) return r;
+    if (role == Qt::ToolTipRole)
+      return std::isfinite(r) ? tr("largest reprojection residual over the views at this frame: %1 px").arg(r, 0, 'f', 3)
+                              : tr("no residual: no rig, or fewer than two views with a position");
+    return {};
+  }
+  if (col == views + 2) {
     if (role == Qt::DisplayRole) return QStringLiteral("%1 %").arg(measured_[index.row()] * 100, 0, 'f', 0);
     if (role == Qt::TextAlignmentRole) return int(Qt::AlignRight | Qt::AlignVCenter);
     if (role == Qt::UserRole) return measured_[index.row()];
     return {};
   }
   const Observation* o = presenter_->At(col - 1, label);
-  if (role == Qt::DisplayRole) return o ? QString::fromUtf8(TrackStatusName(o->status)) : QStringLiteral("–");
+  const bool suspect = o && presenter_->SwapSuspect(col - 1, label);
+  if (role == Qt::DisplayRole) {
+    if (!o) return QStringLiteral("–");
+    const QString name = QString::fromUtf8(TrackStatusName(o->status));
+    return suspect ? name + QStringLiteral(" ⇄?") : name;
+  }
   if (role == Qt::ForegroundRole) return o ? StatusColor(o->status) : QColor(110, 110, 110);
+  if (role == Qt::BackgroundRole && suspect) return QColor(kSuspect.red(), kSuspect.green(), kSuspect.blue(), 60);
+  if (role == Qt::UserRole) return suspect;
   if (role == Qt::ToolTipRole && o && HasPosition(o->status))
-    return QStringLiteral("%1 at %2, %3 px").arg(QString::fromUtf8(TrackStatusName(o->status)))
-        .arg(o->u_px, 0, 'f', 2).arg(o->v_px, 0, 'f', 2);
+    return QStringLiteral("%1 at %2, %3 px%4").arg(QString::fromUtf8(TrackStatusName(o->status)))
+        .arg(o->u_px, 0, 'f', 2).arg(o->v_px, 0, 'f', 2)
+        .arg(suspect ? tr("\nlikely left/right label swap: marker triples with it keep their "
+                          "winding in this mirror (a reflection reverses it)")
+                     : QString());
   return {};
 }
 
@@ -534,7 +614,8 @@ QVariant MarkerTableModel::headerData(int section, Qt::Orientation o, int role) 
   if (o != Qt::Horizontal || role != Qt::DisplayRole || !presenter_->IsOpen()) return {};
   const int views = int(presenter_->layout().views.size());
   if (section == 0) return tr("marker");
-  if (section == views + 1) return tr("measured");
+  if (section == views + 1) return tr("resid. px");
+  if (section == views + 2) return tr("measured");
   if (section >= 1 && section <= views) return Q(presenter_->layout().views[section - 1].name);
   return {};
 }

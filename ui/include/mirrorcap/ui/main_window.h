@@ -5,6 +5,7 @@
 // (shortcuts.h); the presenter (presenter.h) does the work. Thread-safety: GUI thread only.
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@ class QLabel;
 class QListView;
 class QListWidget;
 class QProgressBar;
+class QProgressDialog;
 class QPushButton;
 class QStackedWidget;
 class QTableView;
@@ -22,6 +24,7 @@ class QTableView;
 namespace mirrorcap::ui {
 
 class HelpOverlay;
+class NewSessionDialog;
 class HistoryModel;
 class MarkerTableModel;
 class SessionPresenter;
@@ -40,6 +43,18 @@ class MainWindow : public QMainWindow {
   // Opens a session folder; a dialog names the problem when it cannot (`quiet`: only the
   // status bar, for tests and scripts). Returns whether it opened.
   bool OpenSession(const QString& dir, bool quiet = false);
+  // A session folder opens; a take (video file or image folder) without one opens the new-
+  // session dialog (returned; null otherwise), which runs the track job and opens the result.
+  // False when the path is neither.
+  bool OpenPath(const QString& path, bool quiet = false);
+  NewSessionDialog* StartNewSession(const QString& take);
+  // Runs the track job (jobs/track_job.h) on a worker thread with a progress dialog and
+  // Cancel; opens the session when it succeeds. False if one is already running.
+  bool StartTrackJob(const QString& input, const QString& layout, const QString& rig,
+                     const QString& session, const QString& what);
+  bool TrackJobRunning() const { return track_ != nullptr; }
+  QProgressDialog* track_progress() const;
+  void CancelTrackJob();
 
   SessionPresenter* presenter() const { return presenter_; }
   QAction* action(const std::string& id) const;  // from the shortcut table; null if unknown
@@ -59,6 +74,10 @@ class MainWindow : public QMainWindow {
   bool SwapSelected(const QString& other, int from, int to);
   bool Fill(bool spline, int max_gap, bool selected_only);
 
+ Q_SIGNALS:
+  // A track job ended: `error` empty when the session was written (and opened).
+  void trackJobFinished(const QString& error);
+
  protected:
   void resizeEvent(QResizeEvent*) override;
   void closeEvent(QCloseEvent*) override;
@@ -76,6 +95,7 @@ class MainWindow : public QMainWindow {
   void RefreshRecent();
   void OpenDialog();
   void OpenExample();
+  void OnTrackJobDone();
   void RelabelDialog();
   void MergeDialog();
   void SwapDialog();
@@ -101,6 +121,8 @@ class MainWindow : public QMainWindow {
   HelpOverlay* help_ = nullptr;
   std::map<std::string, QAction*> actions_;
   bool unmirrored_ = false;
+  struct TrackRun;  // main_window.cc: the worker, its context, the progress dialog
+  std::unique_ptr<TrackRun> track_;
 };
 
 }  // namespace mirrorcap::ui

@@ -11,6 +11,8 @@
 // Thread-safety: thread-bound (the GUI thread). The frame loader and the re-track job run on
 // threads of their own and come back only through queued calls.
 
+#include <map>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -28,6 +30,8 @@
 #include "mirrorcap/tracking/corrections.h"
 #include "mirrorcap/tracking/session.h"
 #include "mirrorcap/tracking/tracks.h"
+
+class QTimer;
 
 namespace mirrorcap {
 class MarkerDetector;  // tracking/detector.h
@@ -64,13 +68,28 @@ class SessionPresenter : public QObject {
   int frame() const { return frame_; }
   void SetFrame(int frame);  // clamped to the session's frames
   // The next frame after (dir +1) or before (dir -1) the current one holding a flagged
-  // observation (NeedsReview); -1 if none.
-  int NextFlaggedFrame(int direction) const;
+  // observation (NeedsReview) or a likely label swap (SwapSuspect); -1 if none.
+  int NextFlaggedFrame(int direction);
   // Flagged observations at `frame` per status (index = TrackStatus), from the per-frame index.
   const std::vector<int>& FlaggedAt(int frame) const;
   int FlaggedTotal() const;
-  // Frames the last re-track changed (marked on the timeline).
+  // Frames the last re-track changed (marked on the timeline), all markers and per marker.
   const std::vector<int>& RetrackedFrames() const { return retracked_frames_; }
+  const std::vector<int>& RetrackedFrames(const std::string& marker) const;
+
+  // Review checks (trajectories/frame_review.h), computed per frame on demand and in the
+  // background while idle, cached, and recomputed over the frames an edit touches.
+  // The reprojection residual of `marker` at the current frame (largest over its views, px;
+  // NaN: no rig, or fewer than two views).
+  double ResidualPx(const std::string& marker);
+  // The frame's worst residual, px: NaN if not computed yet (the timeline asks without
+  // computing) or nothing to triangulate.
+  double WorstResidualAt(int frame) const;
+  bool ResidualKnownAt(int frame) const;
+  // Likely left/right label swap of `marker` in mirror view `view` at the current frame.
+  bool SwapSuspect(int view, const std::string& marker);
+  // Swap suspects (marker-view pairs) at `frame`; computes them if needed.
+  int SwapSuspectsAt(int frame);
 
   // Selection: a marker label ("" none) and the active view (layout index).
   const std::string& selected() const { return selected_; }
@@ -133,6 +152,7 @@ class SessionPresenter : public QObject {
   void retrackFinished(const QString& message);
   void errorOccurred(const QString& message);
   void statusMessage(const QString& message);
+  void checksUpdated();  // more frames' review checks are known (the timeline repaints)
 
  private:
   struct Job;
@@ -144,6 +164,16 @@ class SessionPresenter : public QObject {
   void OnImage(int frame, QImage image, cv::Mat bgr);
   void OnRetrackDone();
   std::string ViewName(int view) const;
+  // Review checks of one frame (residuals need a rig; suspects need a front and a mirror view).
+  struct FrameChecks {
+    bool suspects_done = false, residuals_done = false;
+    std::vector<std::vector<std::string>> suspects;  // per layout view, sorted labels
+    std::map<std::string, double> residual_px;       // per marker with a residual
+    double worst_px = std::numeric_limits<double>::quiet_NaN();
+  };
+  FrameChecks& Checks(int frame, bool residuals);
+  void InvalidateChecks(int first, int last);
+  void CheckInBackground();  // a slice of the not yet computed frames, then again while idle
 
   std::unique_ptr<Session> session_;
   int listener_ = 0;
@@ -154,6 +184,10 @@ class SessionPresenter : public QObject {
   int active_view_ = 0;
   std::vector<std::vector<int>> flagged_;  // per frame (from first_frame_), per status
   std::vector<int> retracked_frames_;
+  std::map<std::string, std::vector<int>> retracked_by_marker_;
+  std::vector<FrameChecks> checks_;  // per frame from first_frame_
+  QTimer* check_timer_ = nullptr;
+  int check_cursor_ = 0;  // the background pass's next frame index
   QImage image_;
   cv::Mat image_bgr_;
   int image_frame_ = -1;

@@ -49,6 +49,8 @@ class ViewPane : public QWidget {
   QPointF ToImage(QPointF widget) const;
   // The marker drawn nearest `widget` (within 8 px), or "".
   std::string MarkerAt(QPointF widget) const;
+  // The frame whose image the last paint drew (-1 none): the scrubbing benchmark's end mark.
+  int painted_frame() const { return painted_frame_; }
 
   QSize sizeHint() const override { return {420, 560}; }
 
@@ -73,6 +75,7 @@ class ViewPane : public QWidget {
   QPointF press_pos_, last_pos_;
   std::string drag_marker_;
   cv::Point2d drag_offset_, drag_to_;
+  int painted_frame_ = -1;
 };
 
 // Slider plus a lane painting, per frame, the flagged observations by status, the frames the
@@ -97,7 +100,8 @@ class TimelineWidget : public QWidget {
   QLabel* label_;
 };
 
-// The markers: label, status in each view at this frame, share of measured rows.
+// The markers: label, status in each view at this frame (a likely label swap marked), the
+// reprojection residual at this frame (px), share of measured rows.
 class MarkerTableModel : public QAbstractTableModel {
   Q_OBJECT
  public:
