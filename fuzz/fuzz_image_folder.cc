@@ -1,10 +1,12 @@
-// The image-folder scanner (OpenReplay on a folder). Input: file names, one per line, up to the
-// first "\n====\n"; what follows is the content of the first file (the rest get a copy too),
-// so numbering, grouping, header checks and decoding are all reached.
+// The image-folder scanner: ScanImageFolderNumbering (the listing a session's numbering check
+// runs) and OpenReplay on a folder. Input: file names, one per line, up to the first
+// "\n====\n"; what follows is the content of the first file (the rest get a copy too), so
+// numbering, grouping, header checks and decoding are all reached.
 #include <string>
 
 #include "fuzz_util.h"
 #include "mirrorcap/capture/frame_source.h"
+#include "mirrorcap/capture/image_numbering.h"
 #include "mirrorcap/common/errors.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -26,6 +28,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     if (name.empty() || name == "." || name == ".." || name.size() > 200) continue;
     fuzz_util::WriteFile(dir / name, files == 0 ? content : content.substr(0, 64));
     ++files;
+  }
+  try {
+    // The listing alone (what a session's numbering check runs), then the full source.
+    (void)mirrorcap::ScanImageFolderNumbering(dir);
+  } catch (const mirrorcap::InputError&) {
   }
   try {
     auto source = mirrorcap::OpenReplay(dir);
