@@ -40,7 +40,9 @@ TEST(TrackerSettings, SessionJsonKeysAreTheContractsAndRoundTrip) {
       "gate_speed_factor", "max_gate_px", "jump_px", "ambiguity_margin_px",
       "max_predicted_frames", "optical_flow", "flow_window_px", "flow_levels", "reacquire_px",
       "reacquire_rig_px", "consistency_tol_px", "max_lost_fraction", "sudden_fraction",
-      "sudden_min_tracks", "entering_depth_tol_mm"};
+      "sudden_min_tracks", "entering_depth_tol_mm", "review_surface_tol_mm",
+      "review_trajectory_tol_mm", "review_offset_tol_mm",
+      "review_three_view_tol_px"};
   const TrackerOptions defaults;
   EXPECT_EQ(Keys(TrackerOptionsToJson(defaults)), contract);
 

@@ -21,6 +21,14 @@ if(TARGET mirrorcap_sim)
     LIBS mirrorcap_tracking mirrorcap_sim)
 endif()
 
+# Issue 15's randomised rig sweep: rigs drawn from a seed, rendered at test time, tracked as
+# rendered and as H.264 / MJPEG copies (the ffmpeg program), reconstructed in 3D.
+if(TARGET mirrorcap_sim AND TARGET mirrorcap_trajectories)
+  mirrorcap_add_test(tracking_sweep_test
+    SOURCES ${CMAKE_CURRENT_LIST_DIR}/tracking_sweep_test.cc
+    LIBS mirrorcap_tracking mirrorcap_sim mirrorcap_trajectories opencv_videoio)
+endif()
+
 # The job layer (jobs/) through its API, and `mirrorcap correct` / `review` end to end.
 if(TARGET mirrorcap_jobs)
   mirrorcap_add_test(jobs_test

@@ -8,6 +8,7 @@ add_library(mirrorcap_tracking
   src/assignment.cc
   src/association.cc
   src/surface_prior.cc
+  src/take_review.cc
   src/tracker.cc
   src/tracker_settings.cc
   src/corrections.cc

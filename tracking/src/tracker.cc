@@ -9,6 +9,7 @@
 
 #include "assignment.h"
 #include "surface_prior.h"
+#include "take_review.h"
 #include "mirrorcap/common/errors.h"
 
 namespace mirrorcap {
@@ -1172,9 +1173,11 @@ void CheckRange(const FrameSource& source, int from, int to, const std::string& 
 
 }  // namespace
 
-TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, const Rig* rig,
-                                 const TrackerOptions& options, int neutral, int from, int to,
-                                 Tracks2D* tracks, const TrackProgressFn& progress) {
+// The automatic pass up to its last frame, before the take is reviewed in 3D.
+static TrackRunSummary RunPassUnreviewed(FrameSource& source, const ViewLayout& layout,
+                                         const Rig* rig, const TrackerOptions& options,
+                                         int neutral, int from, int to, Tracks2D* tracks,
+                                         const TrackProgressFn& progress) {
   CheckRange(source, from, to, "track");
   Require(neutral >= from && neutral <= to, source.Describe(),
           "neutral frame " + std::to_string(neutral) + " is outside the tracked range");
@@ -1244,10 +1247,32 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
   return sum;
 }
 
-TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig* rig,
-                        const TrackerOptions& options, int frame, int direction, int limit,
-                        const std::set<std::pair<std::string, std::string>>& which,
-                        Tracks2D* tracks, const TrackProgressFn& progress) {
+TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, const Rig* rig,
+                                 const TrackerOptions& options, int neutral, int from, int to,
+                                 Tracks2D* tracks, const TrackProgressFn& progress) {
+  TrackRunSummary sum =
+      RunPassUnreviewed(source, layout, rig, options, neutral, from, to, tracks, progress);
+  if (!rig || sum.termination == TrackRunSummary::Termination::kCancelled || sum.frames == 0)
+    return sum;
+  // No pairing stays trusted on its own two-view residual (take_review.h).
+  const internal::TakeReviewReport review =
+      internal::ReviewTakeIn3D(*rig, options, sum.first_frame, sum.last_frame, tracks);
+  if (review.flagged_rows > 0) {
+    sum.counts.clear();
+    sum.flagged.clear();
+    for (const Observation& o : tracks->All()) {
+      sum.counts[o.status]++;
+      if (NeedsReview(o.status)) sum.flagged.push_back(o);
+    }
+  }
+  return sum;
+}
+
+static TrackRunSummary RetrackUnreviewed(FrameSource& source, const ViewLayout& layout,
+                                         const Rig* rig, const TrackerOptions& options, int frame,
+                                         int direction, int limit,
+                                         const std::set<std::pair<std::string, std::string>>& which,
+                                         Tracks2D* tracks, const TrackProgressFn& progress) {
   Require(direction == 1 || direction == -1, "retrack", "direction must be +1 or -1");
   CheckRange(source, std::min(frame, limit), std::max(frame, limit), "retrack");
   Tracker tracker(layout, rig, options);
@@ -1301,6 +1326,31 @@ TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig
   }
   sum.termination = TrackRunSummary::Termination::kCompleted;
   sum.message = "re-tracked to frame " + std::to_string(limit);
+  return sum;
+}
+
+TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig* rig,
+                        const TrackerOptions& options, int frame, int direction, int limit,
+                        const std::set<std::pair<std::string, std::string>>& which,
+                        Tracks2D* tracks, const TrackProgressFn& progress) {
+  TrackRunSummary sum = RetrackUnreviewed(source, layout, rig, options, frame, direction, limit,
+                                          which, tracks, progress);
+  if (!rig || sum.termination == TrackRunSummary::Termination::kCancelled || sum.frames == 0)
+    return sum;
+  // The re-tracked rows get the automatic pass's review (take_review.h), with the whole take
+  // as context, so that a re-track does not trust what the pass flagged.
+  const internal::TakeReviewReport review = internal::ReviewTakeIn3D(
+      *rig, options, 0, tracks->FrameCount() - 1, tracks, sum.first_frame, sum.last_frame, which);
+  if (review.flagged_rows > 0) {
+    sum.counts.clear();
+    sum.flagged.clear();
+    for (int f = sum.first_frame; f <= sum.last_frame; ++f)
+      for (const Observation& o : tracks->AtFrame(f)) {
+        if (!which.empty() && !which.count({o.view, o.marker})) continue;
+        sum.counts[o.status]++;
+        if (NeedsReview(o.status)) sum.flagged.push_back(o);
+      }
+  }
   return sum;
 }
 

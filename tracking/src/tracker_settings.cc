@@ -118,6 +118,20 @@ const OptionTable<TrackerOptions>& TrackerSettings() {
               R::AtLeast(1), "tracks a view needs for the sudden-motion test");
     t.Number("entering_depth_tol_mm", [](auto& o) -> auto& { return o.entering_depth_tol_mm; },
              "mm", R::Positive(), "rig: an entering marker's pair must lie this near the face");
+    t.Number("review_surface_tol_mm", [](auto& o) -> auto& { return o.review_surface_tol_mm; },
+             "mm", R::AtLeast(0),
+             "rig: a pairing no third view vouches for must lie this near its neighbours' surface"
+             " (or its trajectory); 0: no review");
+    t.Number("review_trajectory_tol_mm",
+             [](auto& o) -> auto& { return o.review_trajectory_tol_mm; }, "mm", R::AtLeast(0),
+             "rig: or this near its own constant-velocity 3D prediction; 0: not used");
+    t.Number("review_offset_tol_mm", [](auto& o) -> auto& { return o.review_offset_tol_mm; },
+             "mm", R::AtLeast(0),
+             "rig: a two-view point off its neighbours' surface by more than its usual offset"
+             " plus this is flagged; 0: not used");
+    t.Number("review_three_view_tol_px",
+             [](auto& o) -> auto& { return o.review_three_view_tol_px; }, "px", R::Positive(),
+             "rig: three views vouch for each other within this reprojection error");
     return t;
   }();
   return table;

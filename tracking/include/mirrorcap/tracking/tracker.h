@@ -65,6 +65,22 @@ struct TrackerOptions {
   double entering_depth_tol_mm = 10;// rig: a marker entering a view is paired only if the
                                     // pair's point is within this of the face's surface its
                                     // triangulated neighbours describe, mm
+  // rig: the review of the whole take after the pass (src/take_review.h). A front/mirror
+  // pairing stays trusted only if a third view agrees, or its point lies within
+  // review_surface_tol_mm of the surface its neighbours describe, or within
+  // review_trajectory_tol_mm of its own constant-velocity 3D prediction; else its mirror rows
+  // are flagged ambiguous. 0: no review (the default for now: on the small simulated takes
+  // of tracking_fixture_test it costs 2-5 points of recall; 5 is the value measured in
+  // docs/tracking.md, "Rig sweep").
+  double review_surface_tol_mm = 0;
+  double review_trajectory_tol_mm = 2;
+  // rig: and a two-view point whose depth off its neighbours' surface leaves the marker's own
+  // median offset over the take by more than this is flagged too, mm (0: not used; off by
+  // default: at 2 mm it cost the sweep 4 % recall for 5 of 22 far points on the worst rig).
+  double review_offset_tol_mm = 0;
+  // rig: three views vouch for each other when their point reprojects within this in each,
+  // px (a pair absorbs a row's slide along its epipolar curve in the depth; three cannot).
+  double review_three_view_tol_px = 1.0;
 
   bool Check(std::string* why) const;
 };
