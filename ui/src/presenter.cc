@@ -38,14 +38,21 @@ size_t CacheBudgetBytes() {
   return size_t(256) << 20;
 }
 
+// Format_RGB32 (bytes B, G, R, 0xff: what cv::COLOR_BGR2BGRA writes) is the raster paint
+// engine's native format: painting it converts nothing, where an RGB888 image is converted
+// whole on every drawImage (measured: the largest cost of a cached scrub step).
 QImage ToQImage(const cv::Mat& bgr) {
-  cv::Mat rgb, src = bgr;
+  cv::Mat src = bgr;
   if (src.depth() == CV_16U) src.convertTo(src, CV_8U, 1.0 / 256.0);
+  QImage out(src.cols, src.rows, QImage::Format_RGB32);
+  cv::Mat dst(src.rows, src.cols, CV_8UC4, out.bits(), size_t(out.bytesPerLine()));
   if (src.channels() == 1)
-    cv::cvtColor(src, rgb, cv::COLOR_GRAY2RGB);
+    cv::cvtColor(src, dst, cv::COLOR_GRAY2BGRA);
+  else if (src.channels() == 4)
+    src.copyTo(dst);
   else
-    cv::cvtColor(src, rgb, cv::COLOR_BGR2RGB);
-  return QImage(rgb.data, rgb.cols, rgb.rows, int(rgb.step), QImage::Format_RGB888).copy();
+    cv::cvtColor(src, dst, cv::COLOR_BGR2BGRA);
+  return out;
 }
 }  // namespace
 
@@ -57,7 +64,7 @@ class FrameLoader {
   using Deliver = std::function<void(int frame, QImage image, cv::Mat bgr, QString error)>;
   FrameLoader(fs::path input, int first, int last, Deliver deliver)
       : input_(std::move(input)), first_(first), last_(last), deliver_(std::move(deliver)),
-        cache_(std::make_shared<FrameCache>(CacheBudgetBytes())),
+        cache_(std::make_shared<FrameCache>(CacheBudgetBytes() / 4 * 3)),
         source_id_(FrameCache::SourceId("gui|" + input_.string())) {
     thread_ = std::thread([this] { Run(); });
   }
@@ -69,11 +76,15 @@ class FrameLoader {
     cv_.notify_all();
     thread_.join();
   }
-  void Request(int frame, int direction) {
+  // `step`: frames from the previous request (its sign is the direction of motion).
+  void Request(int frame, int step) {
     {
       std::lock_guard<std::mutex> lock(mu_);
       want_ = frame;
-      direction_ = direction >= 0 ? 1 : -1;
+      direction_ = step >= 0 ? 1 : -1;
+      // After a jump farther than the prefetch depth nothing is read ahead: the operator is
+      // seeking, not stepping, and a decode under way would only delay the next request.
+      prefetch_ = std::abs(step) <= kPrefetchFrames;
     }
     cv_.notify_all();
   }
@@ -95,7 +106,10 @@ class FrameLoader {
     QString open_error;
     try {
       ReplayOptions options;
-      options.cache = cache_;
+      // The video reader keeps the frames it decodes on the way (a long GOP) in a cache of
+      // its own, a quarter of the budget; sharing this loader's cache would store every frame
+      // twice and halve what scrubbing finds cached.
+      options.cache = std::make_shared<FrameCache>(CacheBudgetBytes() / 4);
       options.prefetch = false;  // this loader prefetches in the direction of scrubbing
       source = OpenReplay(input_, options);
     } catch (const std::exception& e) {
@@ -103,12 +117,14 @@ class FrameLoader {
     }
     for (;;) {
       int frame, direction;
+      bool prefetch;
       {
         std::unique_lock<std::mutex> lock(mu_);
         cv_.wait(lock, [this] { return stop_ || want_ >= 0; });
         if (stop_) return;
         frame = want_;
         direction = direction_;
+        prefetch = prefetch_;
         want_ = -1;
       }
       if (!source) {
@@ -122,7 +138,7 @@ class FrameLoader {
         deliver_(frame, {}, {}, QString::fromStdString(e.what()));
         continue;
       }
-      for (int k = 1; k <= kPrefetchFrames && !Pending(); ++k) {
+      for (int k = 1; prefetch && k <= kPrefetchFrames && !Pending(); ++k) {
         const int next = frame + direction * k;
         if (next < first_ || next > last_ || next >= source->FrameCount()) break;
         if (cache_->Contains(source_id_, next)) continue;
@@ -144,6 +160,7 @@ class FrameLoader {
   std::condition_variable cv_;
   bool stop_ = false;
   int want_ = -1, direction_ = 1;
+  bool prefetch_ = true;
   std::thread thread_;
 };
 
@@ -260,8 +277,9 @@ void SessionPresenter::SetFrame(int frame) {
   frame = std::clamp(frame, first_frame_, last_frame_);
   if (frame == frame_) return;
   last_direction_ = frame > frame_ ? +1 : -1;
+  const int step = frame - frame_;
   frame_ = frame;
-  loader_->Request(frame_, last_direction_);
+  loader_->Request(frame_, step);
   Q_EMIT frameChanged(frame_);
 }
 

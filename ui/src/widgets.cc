@@ -146,8 +146,10 @@ void ViewPane::paintEvent(QPaintEvent*) {
     // Smooth only while an image pixel covers fewer than 3 device pixels (HiDPI: the painter
     // draws the full-resolution image at device pixels, so 200 % stays as sharp as 100 %).
     p.setRenderHint(QPainter::SmoothPixmapTransform, std::abs(t.m22()) * devicePixelRatioF() < 3);
-    p.setClipRect(roi_);
-    p.drawImage(QPointF(-0.5, -0.5), presenter_->image());
+    // Only the view's box of the image (pixel i covers [i - 0.5, i + 0.5]): the painter
+    // then transforms a third of the frame, not all of it.
+    const QRectF source = roi_.translated(0.5, 0.5).intersected(QRectF(presenter_->image().rect()));
+    p.drawImage(source.translated(-0.5, -0.5), presenter_->image(), source);
     p.restore();
     painted_frame_ = presenter_->frame();
   } else {
