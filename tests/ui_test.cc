@@ -587,7 +587,7 @@ TEST_F(Gui, ResidualsAndSwapSuspectsFollowEdits) {
   MarkerTableModel* table = window_->marker_model();
   const int views = int(p_->layout().views.size());
   const int res_col = views + 1;
-  EXPECT_EQ(table->headerData(res_col, Qt::Horizontal, Qt::DisplayRole).toString(), "resid. px");
+  EXPECT_EQ(table->headerData(res_col, Qt::Horizontal, Qt::DisplayRole).toString(), "res. px");
   int with_residual = 0;
   for (const MarkerResidual& r : core) {
     const double shown = table->data(table->index(table->RowOf(r.marker), res_col), Qt::UserRole).toDouble();

@@ -127,8 +127,10 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
       row->addWidget(pane, 1);
       panes_.push_back(pane);
     }
-    table_->resizeColumnsToContents();
-    table_->horizontalHeader()->setSectionResizeMode(0, QHeaderView::Stretch);
+    // Every column as wide as its content (the label column had stretched to nothing once the
+    // residual column came: "..." instead of the labels, seen in the screenshots).
+    table_->horizontalHeader()->setSectionResizeMode(QHeaderView::ResizeToContents);
+    table_->horizontalHeader()->setStretchLastSection(false);
     stack_->setCurrentWidget(workspace_);
     UpdateTitle();
     UpdateStatus();
@@ -282,6 +284,8 @@ void MainWindow::BuildWorkspace() {
   jv->setContentsMargins(6, 4, 6, 6);
   job_label_ = new QLabel(tr("T forward, Shift+T backward from this frame"), job);
   job_label_->setWordWrap(true);
+  // Room for a three-line result: at 1366x768 the splitter clipped it otherwise (screenshots).
+  job_label_->setMinimumHeight(job_label_->fontMetrics().lineSpacing() * 3 + 4);
   progress_ = new QProgressBar(job);
   progress_->setRange(0, 1);
   progress_->setValue(0);
@@ -306,7 +310,7 @@ void MainWindow::BuildWorkspace() {
   split->addWidget(side);
   split->setStretchFactor(0, 1);
   split->setStretchFactor(1, 0);
-  split->setSizes({1300, 380});
+  split->setSizes({1300, 430});
   side->setMinimumWidth(300);
 
   timeline_ = new TimelineWidget(presenter_, workspace_);

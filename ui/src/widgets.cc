@@ -613,11 +613,17 @@ QVariant MarkerTableModel::data(const QModelIndex& index, int role) const {
 }
 
 QVariant MarkerTableModel::headerData(int section, Qt::Orientation o, int role) const {
-  if (o != Qt::Horizontal || role != Qt::DisplayRole || !presenter_->IsOpen()) return {};
+  if (o != Qt::Horizontal || !presenter_->IsOpen()) return {};
   const int views = int(presenter_->layout().views.size());
+  if (role == Qt::ToolTipRole) {
+    if (section == views + 1) return tr("reprojection residual at this frame, largest over the views, px");
+    if (section == views + 2) return tr("share of the marker's rows (not occluded) tracked or placed by hand");
+    return {};
+  }
+  if (role != Qt::DisplayRole) return {};
   if (section == 0) return tr("marker");
-  if (section == views + 1) return tr("resid. px");
-  if (section == views + 2) return tr("measured");
+  if (section == views + 1) return tr("res. px");
+  if (section == views + 2) return tr("meas.");
   if (section >= 1 && section <= views) return Q(presenter_->layout().views[section - 1].name);
   return {};
 }
