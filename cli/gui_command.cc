@@ -1,6 +1,7 @@
-// `mirrorcap gui [session-dir]`: starts the operator application (docs/gui.md). The GUI is a
-// program of its own, build/mirrorcap-gui (Qt), so this CLI builds and runs without Qt; the
-// subcommand replaces this process with mirrorcap-gui found beside the mirrorcap binary.
+// `mirrorcap gui [session-dir | video | image-folder]`: starts the operator application
+// (docs/gui.md). The GUI is a program of its own, build/mirrorcap-gui (Qt), so this CLI builds
+// and runs without Qt; the subcommand replaces this process with mirrorcap-gui found beside
+// the mirrorcap binary.
 
 #include <unistd.h>
 
@@ -21,7 +22,9 @@ namespace {
 void AddGuiCommand(CLI::App& app, Runner& run) {
   auto session = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand("gui", "Open the operator application (mirrorcap-gui)");
-  cmd->add_option("session", *session, "Session folder to open (from mirrorcap track)");
+  cmd->add_option("session", *session,
+                 "Session folder to open (from mirrorcap track), or a take (video file or image "
+                 "folder) without one: the GUI asks for its layout and rig and tracks it first");
   cmd->callback([session, &run] {
     run = [session] {
       std::error_code ec;
