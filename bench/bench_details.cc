@@ -5,6 +5,7 @@
 // warp_diff_* against the paper's exp kernel, warp_diff_matern_* against the refined path's.
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <random>
 
@@ -81,14 +82,33 @@ void RunPipeline(benchmark::State& state, const DetailOptions& o) {
   RatioExtractor ex(d.neutral, d.m0, {}, {}, o, "bench");
   NormalMapOptions no;
   double dropped = 0;
+  FrameDetails::StageMs sum;  // where the time goes: mean ms per stage (wall clock)
+  double normal_ms = 0;
+  int n_iter = 0;
   for (auto _ : state) {
     FrameDetails fd = ex.Process(d.frame, d.m1);
+    const auto t0 = std::chrono::steady_clock::now();
     cv::Mat n = NormalMapImage(fd.ratio_luma, ex.mask(), no);
+    normal_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     benchmark::DoNotOptimize(n.data);
     dropped = fd.dropped_fraction;
+    const auto& s = fd.stage_ms;
+    sum.match += s.match, sum.warp += s.warp, sum.refine += s.refine, sum.ratio += s.ratio;
+    sum.confidence += s.confidence, sum.fill += s.fill, sum.write += s.write, sum.summarise += s.summarise;
+    ++n_iter;
   }
   state.counters["roi_px"] = ex.roi().area();
   state.counters["dropped_fraction"] = dropped;
+  const double k = n_iter > 0 ? 1.0 / n_iter : 0.0;
+  state.counters["ms_match"] = sum.match * k;
+  state.counters["ms_warp"] = sum.warp * k;
+  state.counters["ms_refine"] = sum.refine * k;
+  state.counters["ms_ratio"] = sum.ratio * k;
+  state.counters["ms_confidence"] = sum.confidence * k;
+  state.counters["ms_fill"] = sum.fill * k;
+  state.counters["ms_write"] = sum.write * k;
+  state.counters["ms_summarise"] = sum.summarise * k;
+  state.counters["ms_normal"] = normal_ms * k;
 }
 
 void BM_WarpRatioNormal_PlainRbf(benchmark::State& state) {

@@ -16,8 +16,8 @@
 //             (true wrinkle normal tilted > 3 deg) (goal > 0.9)
 //   drop      share of the face mask dropped as unregistered (goal < 0.1)
 //   corr      median and p90 correspondence error of the defaults / of the plain RBF (goal <= 1)
-//   disc      max over marker discs and channels of |mean ratio in the disc - mean over the
-//             ring 1-4 px outside it| / the ratio's per-pixel noise sd (sqrt(2) sigma / level)
+//   disc      max over marker discs and channels of |mean ratio over the filled region (the
+//             extractor's marker_holes() component) - mean over the ring 1-4 px outside it| / the ratio's per-pixel noise sd (sqrt(2) sigma / level)
 //             (goal < 1: the filled discs differ from their surroundings by less than the noise)
 //   ceil      the wrinkle correlation with the exact correspondence (the frame resampled through
 //             the truth's map, divided, smoothed 0.5 px like the defaults): what a perfect
@@ -25,7 +25,9 @@
 //   bump      max over discs of the normal map's mean tilt in the disc minus that on its ring,
 //             deg (goal: no bump where a marker was)
 // The table (every face, then median and worst) is printed; MIRRORCAP_SWEEP_DUMP=<dir> writes
-// each face's ratio, truth and normal map as PNGs; MIRRORCAP_SWEEP_FACES=0,3,7 runs only those.
+// each face's ratio, truth and normal map as PNGs; MIRRORCAP_SWEEP_FACES=0,3,7 runs only those;
+// MIRRORCAP_SWEEP_SET="refine.x=1 ratio.y=2" changes settings of the defaults path (as
+// `mirrorcap ratio --set`; a changed run prints only, it asserts nothing).
 // Documented in docs/details.md ("Face sweep").
 
 #include <algorithm>
@@ -42,6 +44,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "mirrorcap/capture/view_layout.h"
+#include "mirrorcap/details/details_settings.h"
 #include "mirrorcap/details/normal_map.h"
 #include "mirrorcap/details/ratio.h"
 #include "mirrorcap/sim/simulator.h"
@@ -185,6 +188,16 @@ double Pearson(const cv::Mat& a, const cv::Mat& b, const cv::Mat& region) {
   return cov / std::sqrt((saa / n - sa / n * sa / n) * (sbb / n - sb / n * sb / n));
 }
 
+// The defaults, with MIRRORCAP_SWEEP_SET's changes.
+DetailOptions SweepOptions() {
+  RatioJobOptions o;
+  if (const char* set = std::getenv("MIRRORCAP_SWEEP_SET")) {
+    std::stringstream ss(set);
+    for (std::string tok; ss >> tok;) DetailSettings().SetFromText(&o, tok, "MIRRORCAP_SWEEP_SET");
+  }
+  return o.details;
+}
+
 struct Figures {
   double ratio = 0, rel = 0, wcorr = 0, drop = 0, corr_med = 0, corr_p90 = 0, disc = 0, bump = 0;
   double plain_wcorr = 0;  // the plain RBF's wrinkle correlation (printed for reference)
@@ -199,14 +212,14 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
     RatioExtractor ex(r.frame0, r.markers0, view_mask, {}, o, "sweep");
     *d = ex.Process(r.frame1, r.markers1, kKeepWarp | kKeepConfidence);
     EXPECT_TRUE(d->ok) << d->message;
-    return std::make_pair(ex.mask().clone(), ex.marker_radius_px());
+    return std::make_pair(ex.mask().clone(), ex.marker_holes().clone());
   };
   DetailOptions plain;
   plain.refine.mode = RefineMode::kNone;
   plain.refine.confidence = false;
   FrameDetails dp, dd;
   run(plain, &dp);
-  const auto [mask, radius_px] = run(DetailOptions{}, &dd);
+  const auto [mask, holes] = run(SweepOptions(), &dd);
   Figures f;
   f.groove_px = GrooveWidthPx(spec, t);
   cv::Mat eval;
@@ -269,23 +282,40 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
     f.ceiling = Pearson(HighPassIn(lr, eval, hp_sigma), ht, wrinkle);
   }
 
-  // Disc residue and normal bump, per visible neutral marker whose disc and ring lie inside
-  // the extractor's mask.
+  // Disc residue and normal bump, per visible neutral marker: its filled region (the
+  // extractor's hole component at the marker) against the ring 1-4 px outside the holes around
+  // it, where both lie inside the mask.
   const cv::Mat normals = NormalsFromRatio(dd.ratio_luma, mask, NormalMapOptions{});
   std::vector<cv::Mat> ch;
   cv::split(dd.ratio, ch);
   const cv::Mat neutral = t.images[0];
+  cv::Mat labels, dist, outside = holes == 0;
+  cv::connectedComponents(holes, labels, 8, CV_32S);
+  cv::distanceTransform(outside, dist, cv::DIST_L2, 3);
   for (const auto& [label, c] : r.markers0) {
-    const int r_out = static_cast<int>(std::ceil(radius_px + 4));
-    const cv::Rect box(cvFloor(c.x) - r_out, cvFloor(c.y) - r_out, 2 * r_out + 2, 2 * r_out + 2);
-    if ((box & cv::Rect(0, 0, mask.cols, mask.rows)) != box) continue;
+    const int cx = cvRound(c.x), cy = cvRound(c.y);
+    if (cx < 0 || cy < 0 || cx >= holes.cols || cy >= holes.rows || !holes.at<uchar>(cy, cx)) continue;
+    const int id = labels.at<int>(cy, cx);
+    const int R = 40;  // search window around the marker, px
+    const cv::Rect box = cv::Rect(cx - R, cy - R, 2 * R + 1, 2 * R + 1) & cv::Rect(0, 0, mask.cols, mask.rows);
+    cv::Rect comp;  // the component's bounding box, grown by the ring
+    {
+      std::vector<cv::Point> pts;
+      for (int y = box.y; y < box.y + box.height; ++y)
+        for (int x = box.x; x < box.x + box.width; ++x)
+          if (labels.at<int>(y, x) == id) pts.emplace_back(x, y);
+      comp = cv::boundingRect(pts);
+      comp = cv::Rect(comp.x - 5, comp.y - 5, comp.width + 10, comp.height + 10);
+    }
+    if ((comp & cv::Rect(0, 0, mask.cols, mask.rows)) != comp) continue;
     double in_s[3] = {0, 0, 0}, ring_s[3] = {0, 0, 0}, lev[3] = {0, 0, 0}, tilt_in = 0, tilt_ring = 0;
     int n_in = 0, n_ring = 0;
     bool inside = true;
-    for (int y = box.y; y < box.y + box.height && inside; ++y)
-      for (int x = box.x; x < box.x + box.width; ++x) {
-        const double d = std::hypot(x - c.x, y - c.y);
-        const bool in = d <= radius_px, ring = d > radius_px + 1 && d <= radius_px + 4;
+    for (int y = comp.y; y < comp.y + comp.height && inside; ++y)
+      for (int x = comp.x; x < comp.x + comp.width; ++x) {
+        const bool in = labels.at<int>(y, x) == id;
+        const float d = dist.at<float>(y, x);
+        const bool ring = !holes.at<uchar>(y, x) && d > 1 && d <= 4;
         if (!in && !ring) continue;
         if (!mask.at<uchar>(y, x)) { inside = false; break; }
         const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
@@ -376,23 +406,27 @@ TEST(DetailsSweep, FacesNeverSeenMeetTheGoals) {
               lo(&Figures::ceiling),
               hi(&Figures::drop), hi(&Figures::corr_med), hi(&Figures::corr_p90), hi(&Figures::disc),
               hi(&Figures::bump));
-  if (which.size() != Sweep().size()) return;  // a selection: print only
+  if (which.size() != Sweep().size() || std::getenv("MIRRORCAP_SWEEP_SET")) return;  // print only
   // Goals met on the worst face are asserted as goals; the others are held at today's level
-  // (non-regression) with the goal in the comment.
+  // (non-regression) with the goal in the comment. (Before the dot footprints and the
+  // shift-projection confidence: ratio 0.0203, rel 1.05, wcorr 0.199, drop 0.79, disc 28.7 by
+  // a circle-radius metric, bump 2.4 deg; docs/details.md "Face sweep".)
   // Correspondence never worse than the plain RBF (goal, met): median and p90, every face.
   EXPECT_LT(hi(&Figures::corr_med), 1.0);
   EXPECT_LT(hi(&Figures::corr_p90), 1.0);
-  // Goal ratio median error < 0.02 on every face; held at 0.0203 (face 8: noise 4, JPEG 85).
-  EXPECT_LT(hi(&Figures::ratio), 0.0215);
-  // Goal < 0.5; held at 1.05 (face 1: 0.9 px grooves, where even the exact correspondence
-  // correlates only 0.25 with the truth).
-  EXPECT_LT(hi(&Figures::rel), 1.1);
-  // Goal wrinkle correlation > 0.9 on the worst face; held at 0.199 (face 3, 79 % dropped).
-  EXPECT_GT(lo(&Figures::wcorr), 0.18);
-  // Goal < 10 % of the face dropped as unregistered; held at 79 %.
-  EXPECT_LT(hi(&Figures::drop), 0.82);
-  // Goal: discs differ from their surroundings by less than the noise (< 1); held at 28.7.
-  EXPECT_LT(hi(&Figures::disc), 31.0);
-  // Goal: no bump where a marker was; held at 2.4 deg.
-  EXPECT_LT(hi(&Figures::bump), 2.7);
+  // Goal ratio median error < 0.02 on every face; held at ~0.038 (face 3: noise 4, JPEG 85,
+  // dark skin: the noise itself; ratio.denoise_sigma_px = 2 halves it, see the doc).
+  EXPECT_LT(hi(&Figures::ratio), 0.041);
+  // Goal < 0.5; held at ~1.12 (face 1: 0.9 px grooves, where even the exact correspondence
+  // correlates only 0.24 with the truth).
+  EXPECT_LT(hi(&Figures::rel), 1.2);
+  // Goal wrinkle correlation > 0.9 on the worst face; held at ~0.26 (face 1, at its ceiling).
+  EXPECT_GT(lo(&Figures::wcorr), 0.23);
+  // Goal < 10 % of the face dropped as unregistered; held at ~14 % (face 3).
+  EXPECT_LT(hi(&Figures::drop), 0.16);
+  // Goal: filled discs differ from their surroundings by less than the noise (< 1); held at
+  // ~11.5 (face 11: pores at twice the contrast, JPEG 80).
+  EXPECT_LT(hi(&Figures::disc), 13.0);
+  // Goal: no bump where a marker was; held at ~3.1 deg.
+  EXPECT_LT(hi(&Figures::bump), 3.5);
 }

@@ -49,8 +49,16 @@ const OptionTable<RatioJobOptions>& DetailSettings() {
              "px", R::Between(0, 100), "disc masked and filled per marker (0: estimate)");
     t.Number("ratio.marker_margin_px", [](auto& o) -> auto& { return o.details.ratio.marker_margin_px; },
              "px", kNonNegative, "added to an estimated radius (the dot's anti-aliased edge)");
+    t.Bool("ratio.dot_footprint", [](auto& o) -> auto& { return o.details.ratio.dot_footprint; },
+           "also mask each dot's measured footprint in the neutral (estimated radius only)");
+    t.Number("ratio.footprint_margin", [](auto& o) -> auto& { return o.details.ratio.footprint_margin; },
+             "", R::Between(0, 2), "that footprint grown by this fraction of the dot radius");
+    t.Number("ratio.noise_sigma", [](auto& o) -> auto& { return o.details.ratio.noise_sigma; },
+             "8-bit levels", R::AtLeast(-1), "luminance noise sd (-1: estimate from the neutral)");
     t.Number("ratio.mask_margin_px", [](auto& o) -> auto& { return o.details.ratio.mask_margin_px; },
              "px", R::AtLeast(-1), "face mask = marker hull grown by this (-1: half the spacing)");
+    t.Number("ratio.denoise_sigma_px", [](auto& o) -> auto& { return o.details.ratio.denoise_sigma_px; },
+             "px", R::Between(0, 20), "Lee filter window on the ratio, noise from the neutral (0: off)");
     t.Number("ratio.smooth_sigma_px", [](auto& o) -> auto& { return o.details.ratio.smooth_sigma_px; },
              "px", R::Between(0, 50), "Gaussian smoothing of the ratio (0: off)");
     t.Number("ratio.max_ratio", [](auto& o) -> auto& { return o.details.ratio.max_ratio; }, "",
@@ -103,12 +111,19 @@ const OptionTable<RatioJobOptions>& DetailSettings() {
              "px", kPositive, "residual = log ratio minus its low-pass of this sigma");
     t.Number("refine.edge_floor", [](auto& o) -> auto& { return o.details.refine.edge_floor; }, "1/px",
              kPositive, "|grad ln F0| below this explains no residual");
+    t.Bool("refine.shift_projection", [](auto& o) -> auto& { return o.details.refine.shift_projection; },
+           "misregistration = the residual's least-squares shift along the neutral's gradients");
+    t.Number("refine.residual_noise_margin",
+             [](auto& o) -> auto& { return o.details.refine.residual_noise_margin; }, "", R::Between(0, 10),
+             "residual energy up to this times the noise's is not misregistration (0: off)");
     t.Number("refine.max_false_ratio", [](auto& o) -> auto& { return o.details.refine.max_false_ratio; }, "",
              kPositive, "drop where |grad ln F0| * uncertainty exceeds this");
     t.Number("refine.fill_sigma_px", [](auto& o) -> auto& { return o.details.refine.fill_sigma_px; }, "px",
              kPositive, "refill of dropped pixels: Gaussian of trusted ratios");
     t.Integer("refine.flow_scale", [](auto& o) -> auto& { return o.details.refine.flow_scale; }, "",
               R::Between(1, 2), "flow computed at 1 / flow_scale resolution");
+    t.Integer("refine.flow_preset", [](auto& o) -> auto& { return o.details.refine.flow_preset; }, "",
+              R::Between(0, 2), "DIS preset: 0 ultrafast, 1 fast, 2 medium");
     // normal.
     t.Number("normal.strength", [](auto& o) -> auto& { return o.normal.strength; }, "px per ln R",
              kPositive, "relief height per unit of ln(ratio)");

@@ -1,6 +1,7 @@
 #include "mirrorcap/details/ratio.h"
 
 #include <algorithm>
+#include <ctime>
 #include <cmath>
 #include <numeric>
 
@@ -206,6 +207,98 @@ cv::Mat DiscMask(cv::Size size, const std::vector<cv::Point2d>& centres, double 
   return holes;
 }
 
+// Sensor noise sd (levels) of a CV_32F image over `mask`: Immerkaer's 3x3 operator
+// [1 -2 1; -2 4 -2; 1 -2 1] cancels smooth shading and has gain 6 on white noise; the median of
+// its magnitude (x 1.4826, a Gaussian's MAD) ignores the edges and texture it also responds to.
+double EstimateNoiseSigma(const cv::Mat& luma, const cv::Mat& mask) {
+  cv::Mat r;
+  const cv::Matx33f k(1, -2, 1, -2, 4, -2, 1, -2, 1);
+  cv::filter2D(luma, r, CV_32F, k);
+  cv::Mat inner;
+  cv::erode(mask, inner, cv::Mat());
+  std::vector<float> v;
+  for (int y = 1; y + 1 < r.rows; ++y) {
+    const float* p = r.ptr<float>(y);
+    const uchar* mk = inner.ptr<uchar>(y);
+    for (int x = 1; x + 1 < r.cols; ++x)
+      if (mk[x]) v.push_back(std::abs(p[x]));
+  }
+  if (v.size() < 100) return 1.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return 1.4826 * v[v.size() / 2] / 6.0;
+}
+
+// Each dot's own footprint (full-image px) into `holes` (roi layout, offset `roi.tl()`): the
+// pixels within its window whose colour lies toward the dot's colour from the surrounding skin by
+// more than 3 noise sd (projected on that direction; at least 5 % of the contrast), 4-connected to
+// its centre, then grown by `margin_px`. Dots on a curved face are ellipses, so a circle of the
+// median radius leaves the ends of their long axes - and their colour - outside the disc: the
+// warped frame's dot edge then divides by skin and every marker becomes a coloured blotch.
+void AddDotFootprints(const cv::Mat& img, const std::vector<cv::Point2d>& markers, double noise_sigma,
+                      double margin_px, cv::Rect roi, cv::Mat& holes) {
+  cv::Mat fp = cv::Mat::zeros(holes.size(), CV_8U);
+  std::vector<cv::Point> stack;
+  for (size_t m = 0; m < markers.size(); ++m) {
+    double nn = 1e9;
+    for (size_t j = 0; j < markers.size(); ++j)
+      if (j != m) nn = std::min(nn, cv::norm(markers[m] - markers[j]));
+    const double R = std::clamp(0.45 * nn, 4.0, 30.0);
+    const cv::Point2d c = markers[m];
+    const int x0 = std::max(0, cvFloor(c.x - R)), x1 = std::min(img.cols - 1, cvCeil(c.x + R));
+    const int y0 = std::max(0, cvFloor(c.y - R)), y1 = std::min(img.rows - 1, cvCeil(c.y + R));
+    std::vector<float> ring[3];
+    for (int y = y0; y <= y1; ++y)
+      for (int x = x0; x <= x1; ++x) {
+        const double d = std::hypot(x - c.x, y - c.y);
+        if (d < R - 1.5 || d > R) continue;
+        const cv::Vec3f p = img.at<cv::Vec3f>(y, x);
+        for (int k = 0; k < 3; ++k) ring[k].push_back(p[k]);
+      }
+    if (ring[0].size() < 8) continue;
+    cv::Vec3f skin;
+    for (int k = 0; k < 3; ++k) {
+      std::nth_element(ring[k].begin(), ring[k].begin() + ring[k].size() / 2, ring[k].end());
+      skin[k] = ring[k][ring[k].size() / 2];
+    }
+    const int cx = cvRound(c.x), cy = cvRound(c.y);
+    if (cx < 1 || cy < 1 || cx >= img.cols - 1 || cy >= img.rows - 1) continue;
+    cv::Vec3f dot(0, 0, 0);
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) dot += img.at<cv::Vec3f>(cy + dy, cx + dx) / 9.0f;
+    const cv::Vec3f dir = dot - skin;
+    const double c2 = dir.dot(dir), contrast = std::sqrt(c2);
+    if (contrast < 20) continue;  // as EstimateMarkerRadius: no distinguishable dot here
+    const double thr = std::max(0.05, 3 * noise_sigma / contrast);
+    auto toward = [&](int x, int y) { return (img.at<cv::Vec3f>(y, x) - skin).dot(dir) / c2; };
+    auto inside = [&](int x, int y) {
+      return x >= x0 && x <= x1 && y >= y0 && y <= y1 && std::hypot(x - c.x, y - c.y) <= R - 1.5 &&
+             roi.contains({x, y});
+    };
+    if (!inside(cx, cy) || toward(cx, cy) <= thr) continue;
+    stack.assign(1, {cx, cy});
+    fp.at<uchar>(cy - roi.y, cx - roi.x) = 255;
+    while (!stack.empty()) {
+      const cv::Point p = stack.back();
+      stack.pop_back();
+      static const int kN[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+      for (const auto& d : kN) {
+        const int x = p.x + d[0], y = p.y + d[1];
+        if (!inside(x, y) || fp.at<uchar>(y - roi.y, x - roi.x) || toward(x, y) <= thr) continue;
+        fp.at<uchar>(y - roi.y, x - roi.x) = 255;
+        stack.push_back({x, y});
+      }
+    }
+  }
+  if (margin_px > 0) {
+    const int r = static_cast<int>(std::floor(margin_px));
+    cv::Mat k = cv::Mat::zeros(2 * r + 1, 2 * r + 1, CV_8U);
+    for (int y = -r; y <= r; ++y)
+      for (int x = -r; x <= r; ++x) k.at<uchar>(y + r, x + r) = std::hypot(x, y) <= margin_px ? 1 : 0;
+    cv::dilate(fp, fp, k);
+  }
+  cv::bitwise_or(holes, fp, holes);
+}
+
 }  // namespace
 
 void FillDiscs(cv::Mat& image, const std::vector<cv::Point2d>& centres, double radius_px) {
@@ -255,6 +348,12 @@ struct RatioExtractor::Impl {
   cv::Mat conf_base;     // CV_32F neutral-only confidence over roi (gradient risk x mask)
   cv::Mat risk;          // CV_32F |grad ln F_0| (max over channels, 3x3 max) over roi
   cv::Mat risk_energy;   // CV_32F its local mean square (residual_sigma_px) + edge_floor^2
+  cv::Mat noise_energy;  // CV_32F residual energy the sensor noise alone explains, x margin
+  cv::Mat lk_gx, lk_gy;  // CV_32F grad ln L_0 over roi (shift projection)
+  cv::Mat lk_ixx, lk_ixy, lk_iyy;  // CV_32F inverse of G * (g g^T) + edge_floor^2 I
+  cv::Mat holes_full;    // CV_8U the discs, full image
+  cv::Mat dev_noise_var; // CV_32F noise variance of the (smoothed) ratio deviation over roi
+  double noise_sigma = 1;  // luminance noise sd, levels
   cv::Mat log_luma0;     // CV_32F ln of the neutral's luminance over roi
   FillStencil holes;     // neutral marker discs, roi layout
   cv::Mat holes_roi;     // CV_8U the discs over roi
@@ -410,7 +509,19 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   m.roi = cv::boundingRect(m.mask);
   if (m.roi.empty()) m.roi = cv::Rect(0, 0, std::min(m.size.width, 1), std::min(m.size.height, 1));
   m.holes_roi = DiscMask(m.roi.size(), pts, m.radius_px, m.roi.tl());
+  {
+    // Noise of the neutral's luminance (the footprints' threshold, the residual's floor).
+    const cv::Mat luma = Luminance(m.neutral(m.roi));
+    m.noise_sigma = options.ratio.noise_sigma >= 0 ? options.ratio.noise_sigma
+                                                   : EstimateNoiseSigma(luma, m.mask(m.roi));
+  }
+  if (options.ratio.dot_footprint && options.ratio.marker_radius_px <= 0) {
+    AddDotFootprints(m.neutral, pts, m.noise_sigma, options.ratio.footprint_margin * m.radius_px, m.roi,
+                     m.holes_roi);
+  }
   m.holes = BuildFillStencil(m.holes_roi);
+  m.holes_full = cv::Mat::zeros(m.size, CV_8U);
+  m.holes_roi.copyTo(m.holes_full(m.roi));
   {
     cv::Mat n = m.neutral(m.roi).clone();
     ApplyFill(m.holes, n);
@@ -436,13 +547,51 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
       }
     }
   }
+  if (options.ratio.denoise_sigma_px > 0) {
+    // Noise variance of the ratio deviation: both frames add sigma^2 / (F_0 + 1)^2, and the
+    // Liu smoothing keeps the sum of its kernel's squared weights of it (per axis).
+    double keep = 1.0;
+    if (options.ratio.smooth_sigma_px > 0) {
+      const double s = options.ratio.smooth_sigma_px;
+      const cv::Mat k = cv::getGaussianKernel(2 * static_cast<int>(std::ceil(4 * s)) + 1, s, CV_64F);
+      keep = std::pow(k.dot(k), 2);
+    }
+    cv::Mat den = m.neutral_luma(m.roi) + 1.0f;
+    cv::divide(2.0 * keep * m.noise_sigma * m.noise_sigma, den.mul(den), m.dev_noise_var);
+  }
   const RefineOptions& ro = options.refine;
   if (ro.confidence && ro.measured_uncertainty) {
     m.risk = GradLogMax(m.neutral(m.roi));
     cv::GaussianBlur(m.risk.mul(m.risk), m.risk_energy, {0, 0}, ro.residual_sigma_px);
     m.risk_energy += ro.edge_floor * ro.edge_floor;
+    // What the noise alone puts into the residual's local energy: each image adds
+    // sigma^2 / F_0^2 to the variance of the log ratio (the high-pass barely changes it).
+    cv::Mat l0;
+    cv::max(m.neutral_luma(m.roi), 1.0, l0);
+    cv::divide(2.0 * ro.residual_noise_margin * m.noise_sigma * m.noise_sigma, l0.mul(l0), m.noise_energy);
+    cv::GaussianBlur(m.noise_energy, m.noise_energy, {0, 0}, ro.residual_sigma_px);
     cv::max(m.neutral_luma(m.roi), 1.0, m.log_luma0);
     cv::log(m.log_luma0, m.log_luma0);
+    if (ro.shift_projection) {
+      // Lucas-Kanade normal matrix of the neutral's log-luminance gradients over the
+      // residual's window, with edge_floor^2 on the diagonal (bare skin explains nothing).
+      cv::Mat l;
+      cv::GaussianBlur(m.log_luma0, l, {0, 0}, 0.8);
+      cv::Sobel(l, m.lk_gx, CV_32F, 1, 0, 3, 1.0 / 8);
+      cv::Sobel(l, m.lk_gy, CV_32F, 0, 1, 3, 1.0 / 8);
+      cv::Mat xx, xy, yy;
+      const cv::Size z(0, 0);
+      cv::GaussianBlur(m.lk_gx.mul(m.lk_gx), xx, z, ro.residual_sigma_px);
+      cv::GaussianBlur(m.lk_gx.mul(m.lk_gy), xy, z, ro.residual_sigma_px);
+      cv::GaussianBlur(m.lk_gy.mul(m.lk_gy), yy, z, ro.residual_sigma_px);
+      const double f2 = ro.edge_floor * ro.edge_floor;
+      xx += f2;
+      yy += f2;
+      cv::Mat det = xx.mul(yy) - xy.mul(xy);
+      cv::divide(yy, det, m.lk_ixx);
+      cv::divide(-xy, det, m.lk_ixy);
+      cv::divide(xx, det, m.lk_iyy);
+    }
     m.mask_roi.convertTo(m.conf_base, CV_32F, 1.0 / 255);
   } else if (ro.confidence) {
     const cv::Mat risk = GradLogMax(m.neutral(m.roi));
@@ -469,7 +618,9 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
     m.texture_w = e.mul(inside);
     m.texture_prior = ro.prior_weight * cv::mean(m.texture_w, inside > 0.5)[0] + 1e-9;
     m.energy0 = LocalEnergy(m.highpass0, 3.0 / m.flow_scale);
-    m.flow = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+    m.flow = cv::DISOpticalFlow::create(ro.flow_preset == 0   ? cv::DISOpticalFlow::PRESET_ULTRAFAST
+                                        : ro.flow_preset == 1 ? cv::DISOpticalFlow::PRESET_FAST
+                                                              : cv::DISOpticalFlow::PRESET_MEDIUM);
     m.flow->setUseSpatialPropagation(true);
     m.flow->setFinestScale(0);
   }
@@ -478,6 +629,8 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
 RatioExtractor::~RatioExtractor() = default;
 const cv::Mat& RatioExtractor::mask() const { return impl_->mask; }
 double RatioExtractor::marker_radius_px() const { return impl_->radius_px; }
+double RatioExtractor::noise_sigma() const { return impl_->noise_sigma; }
+const cv::Mat& RatioExtractor::marker_holes() const { return impl_->holes_full; }
 const cv::Mat& RatioExtractor::neutral() const { return impl_->neutral; }
 cv::Rect RatioExtractor::roi() const { return impl_->roi; }
 
@@ -755,19 +908,41 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
       cv::Mat low, e;
       cv::GaussianBlur(lr, low, {0, 0}, ro.residual_highpass_px);
       lr -= low;
-      cv::GaussianBlur(lr.mul(lr), e, {0, 0}, ro.residual_sigma_px);
       m.conf.create(roi.size(), CV_32F);
+      if (ro.shift_projection) {
+        // d = (G * g g^T + floor^2)^-1 G * (g r): the shift that explains the residual through
+        // the neutral's gradients; the false ratio risked is |grad ln F_0| |d|.
+        cv::Mat bx, by;
+        cv::GaussianBlur(m.lk_gx.mul(lr), bx, {0, 0}, ro.residual_sigma_px);
+        cv::GaussianBlur(m.lk_gy.mul(lr), by, {0, 0}, ro.residual_sigma_px);
+        const float inv = static_cast<float>(1.0 / ro.max_false_ratio);
+        for (int y = 0; y < roi.height; ++y) {
+          const float *px = bx.ptr<float>(y), *py = by.ptr<float>(y);
+          const float *ixx = m.lk_ixx.ptr<float>(y), *ixy = m.lk_ixy.ptr<float>(y), *iyy = m.lk_iyy.ptr<float>(y);
+          const float* rk = m.risk.ptr<float>(y);
+          const float* cb = m.conf_base.ptr<float>(y);
+          float* c = m.conf.ptr<float>(y);
+          for (int x = 0; x < roi.width; ++x) {
+            const float dx = ixx[x] * px[x] + ixy[x] * py[x], dy = ixy[x] * px[x] + iyy[x] * py[x];
+            const float fr = rk[x] * std::sqrt(dx * dx + dy * dy);
+            c[x] = cb[x] * std::clamp(2.0f - fr * inv, 0.0f, 1.0f);
+          }
+        }
+      } else {
+      cv::GaussianBlur(lr.mul(lr), e, {0, 0}, ro.residual_sigma_px);
       const float inv = static_cast<float>(1.0 / ro.max_false_ratio);
       for (int y = 0; y < roi.height; ++y) {
         const float* ee = e.ptr<float>(y);
         const float* rk = m.risk.ptr<float>(y);
         const float* re = m.risk_energy.ptr<float>(y);
         const float* cb = m.conf_base.ptr<float>(y);
+        const float* ne = m.noise_energy.ptr<float>(y);
         float* c = m.conf.ptr<float>(y);
         for (int x = 0; x < roi.width; ++x) {
-          const float fr = rk[x] * std::sqrt(ee[x] / re[x]);
+          const float fr = rk[x] * std::sqrt(std::max(ee[x] - ne[x], 0.0f) / re[x]);
           c[x] = cb[x] * std::clamp(2.0f - fr * inv, 0.0f, 1.0f);
         }
+      }
       }
     } else {
       m.conf_base.copyTo(m.conf);
@@ -828,6 +1003,31 @@ const cv::Mat* Fill(RatioExtractor::Impl& m, const cv::Mat& conf, bool any_dropp
   if (m.options.ratio.smooth_sigma_px > 0) {
     cv::GaussianBlur(dev, m.dev_s, {0, 0}, m.options.ratio.smooth_sigma_px);
     final_dev = &m.dev_s;
+  }
+  if (m.options.ratio.denoise_sigma_px > 0) {
+    // Lee's filter: out = mean + k (d - mean), k = max(0, 1 - noise var / local var), the
+    // statistics of the luminance deviation over the window, applied to all four channels.
+    const cv::Mat& d = *final_dev;
+    const double s = m.options.ratio.denoise_sigma_px;
+    cv::Mat mean4, l, l2;
+    cv::GaussianBlur(d, mean4, {0, 0}, s);
+    cv::extractChannel(d, l, 3);
+    cv::GaussianBlur(l.mul(l), l2, {0, 0}, s);
+    cv::Mat& out = final_dev == &m.dev_s ? m.dev : m.dev_s;
+    out.create(d.size(), CV_32FC4);
+    for (int y = 0; y < roi.height; ++y) {
+      const float* dp = d.ptr<float>(y);
+      const float* mp = mean4.ptr<float>(y);
+      const float* e2 = l2.ptr<float>(y);
+      const float* nv = m.dev_noise_var.ptr<float>(y);
+      float* o = out.ptr<float>(y);
+      for (int x = 0; x < roi.width; ++x) {
+        const float mu = mp[4 * x + 3], var = std::max(e2[x] - mu * mu, 1e-12f);
+        const float k = std::max(0.0f, 1.0f - nv[x] / var);
+        for (int c = 0; c < 4; ++c) o[4 * x + c] = mp[4 * x + c] + k * (dp[4 * x + c] - mp[4 * x + c]);
+      }
+    }
+    final_dev = &out;
   }
   return final_dev;
 }
@@ -914,8 +1114,23 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
     out.message = "frame size differs from the neutral frame";
     return out;
   }
+  // Stage timings (FrameDetails::stage_ms): this thread's CPU time, so a loaded machine does
+  // not inflate them (OpenCV's own threads are not counted: bench with setNumThreads(1)).
+  auto cpu_ms = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+  };
+  double t = cpu_ms();
+  auto lap = [&t, &cpu_ms](double& ms) {
+    const double now = cpu_ms();
+    ms = now - t;
+    t = now;
+  };
   std::vector<cv::Point2d> to;
-  if (!MatchMarkers(m, markers, to, out)) return out;
+  const bool matched = MatchMarkers(m, markers, to, out);
+  lap(out.stage_ms.match);
+  if (!matched) return out;
   const RefineOptions& ro = m.options.refine;
   // The plain warp of an 8-bit frame is resampled in 8 bits (OpenCV interpolates in fixed
   // point with 1/32 px weights either way; the result is rounded to the frame's own levels)
@@ -923,12 +1138,20 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   // (The same resampling whatever `keep` asks for, so the keep bits change no result.)
   const bool direct8 = frame_bgr.type() == CV_8UC3 && ro.mode == RefineMode::kNone;
   Warp(m, frame_bgr, to, keep, direct8);
+  lap(out.stage_ms.warp);
   if (ro.mode == RefineMode::kFlow) Refine(m, out);
+  lap(out.stage_ms.refine);
   Ratio(m, direct8);
+  lap(out.stage_ms.ratio);
   bool any_dropped = false;
   const cv::Mat conf = Confidence(m, &any_dropped);
-  WriteRatio(m, Fill(m, conf, any_dropped), out);
+  lap(out.stage_ms.confidence);
+  const cv::Mat* final_dev = Fill(m, conf, any_dropped);
+  lap(out.stage_ms.fill);
+  WriteRatio(m, final_dev, out);
+  lap(out.stage_ms.write);
   Summarise(m, conf, keep, out);
+  lap(out.stage_ms.summarise);
   out.ok = true;
   out.message = "ok";
   return out;

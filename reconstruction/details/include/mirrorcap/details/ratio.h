@@ -34,9 +34,24 @@ struct RatioOptions {
   double marker_radius_px = 0;     // disc masked and filled per marker, px (0 = estimate)
   double marker_margin_px = 0.5;   // added to an estimated (half-contrast) radius: its
                                    // anti-aliased edge, px
+  bool dot_footprint = true;       // with an estimated radius: each dot's own footprint in the
+                                   // neutral (colour toward the dot's beyond 3 noise sd,
+                                   // connected to its centre) is masked too (dots on a curved
+                                   // face are ellipses: a circle leaves their long ends)
+  double footprint_margin = 0.25;  // that footprint grown by this fraction of the radius (whole
+                                   // px only: < 1 px grows nothing): the frame's dot differs
+                                   // from the neutral's by the skin's strain, unitless
+  double noise_sigma = -1;         // sensor noise sd of the luminance, 8-bit levels (-1:
+                                   // estimated from the neutral frame inside the mask)
   double mask_margin_px = -1;      // face mask = marker hull grown by this, px (-1: half the
                                    // median marker spacing; the face extends past its markers)
   double smooth_sigma_px = 0.5;    // Gaussian smoothing of the ratio (Liu et al.), px (0 = off)
+  double denoise_sigma_px = 0;     // then Lee's local-statistics filter over this Gaussian
+                                   // window: where the ratio's local variance is no more than
+                                   // the noise's (2 sigma^2 / F_0^2) it takes the local mean,
+                                   // where detail stands out it is kept, px (0 = off; 2 halves
+                                   // the ratio error on noisy faces but erases wrinkles near
+                                   // the noise level: docs/details.md)
   double max_ratio = 8.0;          // ratios are clamped to [0, max_ratio], unitless
   bool Check(std::string* why) const;
 };
@@ -67,9 +82,18 @@ struct RefineOptions {
   double residual_highpass_px = 4.0;  // the residual is the log ratio minus its Gaussian
                                     // low-pass of this sigma (shading), px
   double edge_floor = 0.1;          // |grad ln F_0| below this (1/px) explains no residual
+  bool shift_projection = true;     // the misregistration is the local least-squares shift d
+                                    // with r ~ grad ln F_0 . d (Lucas-Kanade on the residual):
+                                    // only residual that the neutral's own gradients explain
+                                    // counts (noise, JPEG blocks and wrinkles mostly do not);
+                                    // false: all residual energy is blamed on a shift
+  double residual_noise_margin = 1.5;  // the residual energy the sensor noise alone explains
+                                    // (2 sigma^2 / F_0^2) times this is not misregistration
+                                    // (0: off); 1.5 ~ 3 sd of its mean over the window
   double max_false_ratio = 0.03;    // drop where |grad ln F_0| * uncertainty exceeds this
   double fill_sigma_px = 6.0;       // refill of dropped pixels: Gaussian of trusted ratios, px
   int flow_scale = 2;               // the flow is computed at 1 / flow_scale resolution (1 or 2)
+  int flow_preset = 2;              // DIS preset: 0 ultrafast, 1 fast, 2 medium (OpenCV's)
   bool Check(std::string* why) const;
 };
 
@@ -126,6 +150,10 @@ struct FrameDetails {
   int markers_used = 0;
   double refine_rms_px = 0;   // RMS of the dense correction inside the mask, px
   double dropped_fraction = 0;  // fraction of mask pixels with confidence < 0.5
+  // Where the time went (this thread's CPU time, ms): Process's stages in order.
+  struct StageMs {
+    double match = 0, warp = 0, refine = 0, ratio = 0, confidence = 0, fill = 0, write = 0, summarise = 0;
+  } stage_ms;
 };
 
 class RatioExtractor {
@@ -147,6 +175,8 @@ class RatioExtractor {
 
   const cv::Mat& mask() const;     // CV_8U 255 where ratios are valid (face, not dark)
   double marker_radius_px() const;
+  double noise_sigma() const;      // the luminance noise sd used, 8-bit levels
+  const cv::Mat& marker_holes() const;  // CV_8U full image, 255 where marker discs are filled
   const cv::Mat& neutral() const;  // CV_32FC3, markers filled (inside roi)
   cv::Rect roi() const;            // bounding box of mask(): the only pixels processed
 
