@@ -29,6 +29,7 @@
 #include "mirrorcap/ui/main_window.h"
 #include "mirrorcap/ui/presenter.h"
 #include "mirrorcap/ui/widgets.h"
+#include "synthetic_frame.h"
 
 namespace fs = std::filesystem;
 using namespace mirrorcap;
@@ -39,18 +40,6 @@ constexpr int kFrames = 60;
 constexpr int kMarkersPerView = 40;  // rings drawn per pane, as on a marked face
 const cv::Size kSize(1280, 720);
 
-// Face-like content (as bench_replay): gradients, texture, noise, a moving disc, green dots.
-cv::Mat SyntheticFrame(int i) {
-  cv::Mat img(kSize, CV_8UC3);
-  for (int y = 0; y < img.rows; ++y)
-    for (int x = 0; x < img.cols; ++x)
-      img.at<cv::Vec3b>(y, x) = cv::Vec3b(80 + (x + i) % 100, 90 + y % 80, 140 + ((x ^ y) & 31));
-  cv::circle(img, {640 + 5 * i, 360}, 200, {120, 150, 200}, -1, cv::LINE_AA);
-  cv::Mat noise(kSize, CV_8UC3);
-  cv::randn(noise, 0, 3);
-  img += noise;
-  return img;
-}
 
 const fs::path& Dir() {
   static const fs::path dir = fs::temp_directory_path() / "mirrorcap_bench_gui";
@@ -117,7 +106,7 @@ std::vector<Take> MakeTakes() {
   if (!fs::exists(d / "png" / "frame_0059.png") || !fs::exists(raw)) {
     std::ofstream out(raw, std::ios::binary);
     for (int i = 0; i < kFrames; ++i) {
-      const cv::Mat f = SyntheticFrame(i);
+      const cv::Mat f = bench_util::SyntheticFaceLikeFrame(i, kSize);
       char name[32];
       std::snprintf(name, sizeof name, "frame_%04d.png", i);
       cv::imwrite((d / "png" / name).string(), f);

@@ -21,6 +21,7 @@
 
 #include "mirrorcap/capture/frame_cache.h"
 #include "mirrorcap/capture/frame_source.h"
+#include "synthetic_frame.h"
 
 namespace fs = std::filesystem;
 using mirrorcap::VideoBackend;
@@ -30,18 +31,6 @@ namespace {
 constexpr int kFrames = 60;
 const cv::Size kSize(1280, 720);
 
-// Face-like content: smooth gradients, some texture and noise, so codecs work as on real takes.
-cv::Mat SyntheticFrame(int i) {
-  cv::Mat img(kSize, CV_8UC3);
-  for (int y = 0; y < img.rows; ++y)
-    for (int x = 0; x < img.cols; ++x)
-      img.at<cv::Vec3b>(y, x) = cv::Vec3b(80 + (x + i) % 100, 90 + y % 80, 140 + ((x ^ y) & 31));
-  cv::circle(img, {640 + 5 * i, 360}, 200, {120, 150, 200}, -1, cv::LINE_AA);
-  cv::Mat noise(kSize, CV_8UC3);
-  cv::randn(noise, 0, 3);
-  img += noise;
-  return img;
-}
 
 const fs::path& Dir() {
   static const fs::path dir = fs::temp_directory_path() / "mirrorcap_bench_replay";
@@ -73,7 +62,7 @@ fs::path MakeFixtures() {
   if (!fs::exists(d / "png" / "frame_0059.png") || !fs::exists(raw)) {
     std::ofstream out(raw, std::ios::binary);
     for (int i = 0; i < kFrames; ++i) {
-      const cv::Mat f = SyntheticFrame(i);
+      const cv::Mat f = bench_util::SyntheticFaceLikeFrame(i, kSize);
       char name[32];
       std::snprintf(name, sizeof name, "frame_%04d.png", i);
       cv::imwrite((d / "png" / name).string(), f);

@@ -23,6 +23,7 @@
 #include "mirrorcap/details/normal_map.h"
 #include "mirrorcap/details/ratio.h"
 #include "mirrorcap/sim/simulator.h"
+#include "image_stats.h"
 
 using namespace mirrorcap;
 namespace fs = std::filesystem;
@@ -178,19 +179,6 @@ Figures Measure(const Take& t, int i, const DetailOptions& o) {
 
 
 // Diagnostics (MIRRORCAP_DETAILS_DIAG set): what limits the wrinkle correlation.
-double Pearson(const cv::Mat& a, const cv::Mat& b, const cv::Mat& region) {
-  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-  long n = 0;
-  for (int y = 0; y < a.rows; ++y)
-    for (int x = 0; x < a.cols; ++x) {
-      if (!region.at<uchar>(y, x)) continue;
-      const double u = a.at<float>(y, x), v = b.at<float>(y, x);
-      sa += u; sb += v; saa += u * u; sbb += v * v; sab += u * v; ++n;
-    }
-  if (n < 2) return NAN;
-  const double cov = sab / n - sa / n * sb / n;
-  return cov / std::sqrt((saa / n - sa / n * sa / n) * (sbb / n - sb / n * sb / n));
-}
 
 void Diagnose(const Take& t, int i, const DetailOptions& o) {
   const int front = t.layout.ViewIndex("front");
@@ -206,11 +194,11 @@ void Diagnose(const Take& t, int i, const DetailOptions& o) {
   cv::Mat wr = (wc[0] < std::cos(3 * CV_PI / 180)) & eval;
   std::printf("diag frame %d: eval px %d, wrinkle px %d, disc radius %.2f\n", i, cv::countNonZero(eval),
               cv::countNonZero(wr), ex.marker_radius_px());
-  std::printf("  measured: %.3f\n", Pearson(d.ratio_luma, truth, wr));
+  std::printf("  measured: %.3f\n", test_util::MaskedPearson(d.ratio_luma, truth, wr));
   for (double s : {0.5, 1.0, 1.5}) {
     cv::Mat ts;
     cv::GaussianBlur(truth, ts, {0, 0}, s);
-    std::printf("  truth vs truth blurred %.1f: %.3f\n", s, Pearson(ts, truth, wr));
+    std::printf("  truth vs truth blurred %.1f: %.3f\n", s, test_util::MaskedPearson(ts, truth, wr));
   }
   // Ratio through the true correspondence (perfect registration), same guard, no fill.
   cv::Mat map(eval.size(), CV_32FC2);
@@ -230,7 +218,7 @@ void Diagnose(const Take& t, int i, const DetailOptions& o) {
   cv::remap(fi, w, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   cv::Mat l0 = Luminance(f0), lw = Luminance(w), rt;
   cv::divide(lw + 1, l0 + 1, rt);
-  std::printf("  true-corr ratio, no smoothing: %.3f\n", Pearson(rt, truth, wr));
+  std::printf("  true-corr ratio, no smoothing: %.3f\n", test_util::MaskedPearson(rt, truth, wr));
   {
     std::vector<cv::Point2d> c0;
     for (const auto& [k, p] : t.Markers(0)) c0.push_back(p);
@@ -239,13 +227,13 @@ void Diagnose(const Take& t, int i, const DetailOptions& o) {
         cv::Mat rf = rt.clone();
         FillDiscs(rf, c0, rad);
         if (sm > 0) cv::GaussianBlur(rf, rf, {0, 0}, sm);
-        std::printf("  true-corr ratio, discs %.2f filled, smoothing %.1f: %.3f\n", rad, sm, Pearson(rf, truth, wr));
+        std::printf("  true-corr ratio, discs %.2f filled, smoothing %.1f: %.3f\n", rad, sm, test_util::MaskedPearson(rf, truth, wr));
       }
   }
   for (double s : {0.7, 1.0, 1.5}) {
     cv::Mat rs;
     cv::GaussianBlur(rt, rs, {0, 0}, s);
-    std::printf("  true-corr ratio, smoothing %.1f: %.3f\n", s, Pearson(rs, truth, wr));
+    std::printf("  true-corr ratio, smoothing %.1f: %.3f\n", s, test_util::MaskedPearson(rs, truth, wr));
   }
   // Registration error within the wrinkle region, and how correlation depends on it.
   std::vector<double> ce;
@@ -261,21 +249,21 @@ void Diagnose(const Take& t, int i, const DetailOptions& o) {
       (e < 0.5 ? good : bad).at<uchar>(y, x) = 255;
     }
   std::printf("  wrinkle corr err median %.2f p90 %.2f; corr where err<0.5: %.3f (%d px), >=0.5: %.3f (%d px)\n",
-              Quantile(ce, 0.5), Quantile(ce, 0.9), Pearson(d.ratio_luma, truth, good), cv::countNonZero(good),
-              Pearson(d.ratio_luma, truth, bad), cv::countNonZero(bad));
+              Quantile(ce, 0.5), Quantile(ce, 0.9), test_util::MaskedPearson(d.ratio_luma, truth, good), cv::countNonZero(good),
+              test_util::MaskedPearson(d.ratio_luma, truth, bad), cv::countNonZero(bad));
   // Disc fills and dropped pixels within the wrinkle region.
   cv::Mat discs = cv::Mat::zeros(eval.size(), CV_8U);
   for (const auto& [k, p] : t.Markers(0))
     cv::circle(discs, cv::Point(cvRound(p.x), cvRound(p.y)), static_cast<int>(std::ceil(ex.marker_radius_px())), 255, -1);
   cv::Mat nodisc = wr & ~discs;
   std::printf("  wrinkle px in discs: %d; corr outside discs: %.3f\n", cv::countNonZero(wr & discs),
-              Pearson(d.ratio_luma, truth, nodisc));
+              test_util::MaskedPearson(d.ratio_luma, truth, nodisc));
   {
     // Where the residual of the best linear fit measured ~ a truth + b comes from.
     cv::Scalar mt0, st0, mm0, sm0;
     cv::meanStdDev(truth, mt0, st0, wr);
     cv::meanStdDev(d.ratio_luma, mm0, sm0, wr);
-    const double rho = Pearson(d.ratio_luma, truth, wr), a = rho * sm0[0] / st0[0];
+    const double rho = test_util::MaskedPearson(d.ratio_luma, truth, wr), a = rho * sm0[0] / st0[0];
     double tot = 0, in_disc = 0, dropped = 0, edge = 0, rest = 0;
     const cv::Mat conf = d.confidence;
     cv::Mat res_img = cv::Mat::zeros(eval.size(), CV_32F);
@@ -312,14 +300,14 @@ void Diagnose(const Take& t, int i, const DetailOptions& o) {
   if (!d.confidence.empty()) {
     cv::Mat kept = wr & (d.confidence >= 0.5f);
     std::printf("  wrinkle px dropped: %d; corr over kept: %.3f\n", cv::countNonZero(wr) - cv::countNonZero(kept),
-                Pearson(d.ratio_luma, truth, kept));
+                test_util::MaskedPearson(d.ratio_luma, truth, kept));
   }
   // Error split: low-pass (shading) vs high-pass.
   cv::Mat dl, tl;
   cv::GaussianBlur(d.ratio_luma, dl, {0, 0}, 6);
   cv::GaussianBlur(truth, tl, {0, 0}, 6);
-  std::printf("  high-pass corr (sigma 6): %.3f, low-pass corr: %.3f\n", Pearson(d.ratio_luma - dl, truth - tl, wr),
-              Pearson(dl, tl, wr));
+  std::printf("  high-pass corr (sigma 6): %.3f, low-pass corr: %.3f\n", test_util::MaskedPearson(d.ratio_luma - dl, truth - tl, wr),
+              test_util::MaskedPearson(dl, tl, wr));
   cv::Scalar mt, st, mm, sm;
   cv::meanStdDev(truth, mt, st, wr);
   cv::meanStdDev(d.ratio_luma, mm, sm, wr);

@@ -48,6 +48,7 @@
 #include "mirrorcap/details/normal_map.h"
 #include "mirrorcap/details/ratio.h"
 #include "mirrorcap/sim/simulator.h"
+#include "image_stats.h"
 
 using namespace mirrorcap;
 using Skin = sim::FaceTakeOptions::Skin;
@@ -174,19 +175,6 @@ cv::Mat HighPassIn(const cv::Mat& x, const cv::Mat& mask, double sigma) {
   return x - low;
 }
 
-double Pearson(const cv::Mat& a, const cv::Mat& b, const cv::Mat& region) {
-  double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-  long n = 0;
-  for (int y = 0; y < a.rows; ++y)
-    for (int x = 0; x < a.cols; ++x) {
-      if (!region.at<uchar>(y, x)) continue;
-      const double u = a.at<float>(y, x), v = b.at<float>(y, x);
-      sa += u; sb += v; saa += u * u; sbb += v * v; sab += u * v; ++n;
-    }
-  if (n < 2) return NAN;
-  const double cov = sab / n - sa / n * sb / n;
-  return cov / std::sqrt((saa / n - sa / n * sa / n) * (sbb / n - sb / n * sb / n));
-}
 
 // The defaults, with MIRRORCAP_SWEEP_SET's changes.
 DetailOptions SweepOptions() {
@@ -260,8 +248,8 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
   const double px_per_mm = t.rig.rig.camera.fx / t.rig.options.subject_distance_mm;
   const double hp_sigma = std::max(3.0, spec.wrinkle_period_mm * px_per_mm);  // one period
   const cv::Mat ht = HighPassIn(truth_l, eval, hp_sigma);
-  f.wcorr = Pearson(HighPassIn(dd.ratio_luma, eval, hp_sigma), ht, wrinkle);
-  f.plain_wcorr = Pearson(HighPassIn(dp.ratio_luma, eval, hp_sigma), ht, wrinkle);
+  f.wcorr = test_util::MaskedPearson(HighPassIn(dd.ratio_luma, eval, hp_sigma), ht, wrinkle);
+  f.plain_wcorr = test_util::MaskedPearson(HighPassIn(dp.ratio_luma, eval, hp_sigma), ht, wrinkle);
   {
     // Ceiling: the exact correspondence where the truth has one (the RBF map elsewhere).
     cv::Mat map(eval.size(), CV_32FC2, cv::Scalar(-1, -1)), warped, f0, f1, lr;
@@ -279,7 +267,7 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
     cv::transform(warped, f1, cv::Matx13f(0.114f, 0.587f, 0.299f));
     lr = (f1 + 1) / (f0 + 1);
     cv::GaussianBlur(lr, lr, {0, 0}, 0.5);
-    f.ceiling = Pearson(HighPassIn(lr, eval, hp_sigma), ht, wrinkle);
+    f.ceiling = test_util::MaskedPearson(HighPassIn(lr, eval, hp_sigma), ht, wrinkle);
   }
 
   // Disc residue and normal bump, per visible neutral marker: its filled region (the
