@@ -4,7 +4,11 @@
 #include <cmath>
 #include <chrono>
 #include <condition_variable>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
 #include <mutex>
+#include <string>
 #include <thread>
 
 #include <QElapsedTimer>
@@ -32,10 +36,27 @@ constexpr double kSnapRadiusPx = 8.0;  // a click snaps to a detected dot this c
 constexpr int kCheckSliceMs = 8;       // background review checks per idle tick, ms: the
                                        // window stays responsive while a long take is checked
 
+// MemAvailable from /proc/meminfo, bytes; 0 where it cannot be read.
+size_t AvailableMemoryBytes() {
+  std::ifstream meminfo("/proc/meminfo");
+  std::string key;
+  size_t kib = 0;
+  while (meminfo >> key >> kib) {
+    if (key == "MemAvailable:") return kib << 10;
+    meminfo.ignore(std::numeric_limits<std::streamsize>::max(), '\n');
+  }
+  return 0;
+}
+
+// The frame cache's byte budget: MIRRORCAP_GUI_CACHE_MB if set, else a quarter of the memory
+// free at start (a long take scrubs from memory on a large machine without starving the rest
+// of the system on a small one), kept within 256 MiB .. 8 GiB; never under 16 MiB (a budget
+// that holds no frame would decode on every paint).
 size_t CacheBudgetBytes() {
-  // 256 MiB, or MIRRORCAP_GUI_CACHE_MB.
-  if (const char* mb = std::getenv("MIRRORCAP_GUI_CACHE_MB")) return size_t(std::atoll(mb)) << 20;
-  return size_t(256) << 20;
+  constexpr size_t kMiB = size_t(1) << 20;
+  if (const char* mb = std::getenv("MIRRORCAP_GUI_CACHE_MB"))
+    return std::max<size_t>(16, size_t(std::max(0LL, std::atoll(mb)))) * kMiB;
+  return std::clamp(AvailableMemoryBytes() / 4, 256 * kMiB, 8192 * kMiB);
 }
 
 // Format_RGB32 (bytes B, G, R, 0xff: what cv::COLOR_BGR2BGRA writes) is the raster paint
