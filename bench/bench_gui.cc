@@ -101,18 +101,7 @@ struct Take {
 };
 std::vector<Take> MakeTakes() {
   const fs::path d = Dir();
-  fs::create_directories(d / "png");
-  const fs::path raw = d / "frames.bgr";
-  if (!fs::exists(d / "png" / "frame_0059.png") || !fs::exists(raw)) {
-    std::ofstream out(raw, std::ios::binary);
-    for (int i = 0; i < kFrames; ++i) {
-      const cv::Mat f = bench_util::SyntheticFaceLikeFrame(i, kSize);
-      char name[32];
-      std::snprintf(name, sizeof name, "frame_%04d.png", i);
-      cv::imwrite((d / "png" / name).string(), f);
-      out.write(reinterpret_cast<const char*>(f.data), f.total() * f.elemSize());
-    }
-  }
+  const fs::path raw = bench_util::WriteSyntheticTake(d, kFrames, kSize);
   const std::pair<const char*, const char*> videos[] = {
       {"ffv1.mkv", "-c:v ffv1 -level 3 -slices 16 -slicecrc 1 -g 1 -pix_fmt yuv422p"},
       {"h264.mp4", "-c:v libx264 -g 30 -bf 2 -crf 18 -pix_fmt yuv420p"}};

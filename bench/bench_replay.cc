@@ -57,18 +57,7 @@ const std::vector<Take>& Takes() {
 
 fs::path MakeFixtures() {
   const fs::path d = Dir();
-  fs::create_directories(d / "png");
-  const fs::path raw = d / "frames.bgr";
-  if (!fs::exists(d / "png" / "frame_0059.png") || !fs::exists(raw)) {
-    std::ofstream out(raw, std::ios::binary);
-    for (int i = 0; i < kFrames; ++i) {
-      const cv::Mat f = bench_util::SyntheticFaceLikeFrame(i, kSize);
-      char name[32];
-      std::snprintf(name, sizeof name, "frame_%04d.png", i);
-      cv::imwrite((d / "png" / name).string(), f);
-      out.write(reinterpret_cast<const char*>(f.data), f.total() * f.elemSize());
-    }
-  }
+  const fs::path raw = bench_util::WriteSyntheticTake(d, kFrames, kSize);
   for (const Take& t : Takes()) {
     const fs::path file = d / t.file;
     if (fs::exists(file)) continue;
