@@ -9,11 +9,14 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <algorithm>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 
 #include "mirrorcap/common/errors.h"
 #include "mirrorcap/tracking/session.h"
@@ -271,6 +274,76 @@ TEST_F(CorrectCli, ReviewListsEveryFlaggedObservationInFrameOrder) {
     const CliRun again = test_util::RunMirrorcap("review --json --session " + s.string(), s);
     EXPECT_EQ(nlohmann::json::parse(again.out)["items"].size(), static_cast<size_t>(flagged - 1));
   }
+}
+
+// `review --swaps` lists the winding check's label-swap suspects (the GUI's magenta flags): the
+// automatic pass's known error on the fixture (the left mirror's M09 is M12's dot), and both
+// labels of a swap made on purpose in the right mirror, on exactly the swapped frames.
+TEST_F(CorrectCli, ReviewSwapsListsTheMirrorLabelSwaps) {
+  const fs::path s = Fresh("review_swaps");
+  auto swaps_of = [&](const std::string& view) {
+    const CliRun r = test_util::RunMirrorcap("review --swaps --json --session " + s.string(), s);
+    EXPECT_EQ(r.code, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j["swap_count"].get<size_t>(), j["swaps"].size());
+    std::map<int, std::vector<std::string>> by_frame;
+    for (const auto& w : j["swaps"]) {
+      EXPECT_GT(w["triples"].get<int>(), 0);
+      EXPECT_GE(w["kept"].get<int>(), 2);
+      if (w["view"] == view) by_frame[w["frame"].get<int>()].push_back(w["marker"]);
+    }
+    return by_frame;
+  };
+  const auto left = swaps_of("left");
+  ASSERT_TRUE(left.count(0));
+  EXPECT_NE(std::find(left.at(0).begin(), left.at(0).end(), "M09"), left.at(0).end());
+  const auto right_before = swaps_of("right");
+
+  // Two neighbouring markers (in the front view) that the right mirror sees at frames 3..5
+  // and that are not suspects there yet.
+  const SessionData d = LoadSession(s);
+  auto pos = [&](int f, const std::string& view, const std::string& m) {
+    const Observation* o = d.tracks.Find(f, view, m);
+    return o && HasPosition(o->status) ? std::optional<cv::Point2d>({o->u_px, o->v_px})
+                                       : std::nullopt;
+  };
+  auto suspect_before = [&](int f, const std::string& m) {
+    const auto it = right_before.find(f);
+    return it != right_before.end() &&
+           std::find(it->second.begin(), it->second.end(), m) != it->second.end();
+  };
+  std::string a, b;
+  double best = 1e9;
+  for (const std::string& m1 : d.labels)
+    for (const std::string& m2 : d.labels) {
+      if (m1 >= m2) continue;
+      bool ok = true;
+      for (int f = 3; f <= 5 && ok; ++f)
+        ok = pos(f, "right", m1) && pos(f, "right", m2) && pos(f, "front", m1) &&
+             pos(f, "front", m2) && !suspect_before(f, m1) && !suspect_before(f, m2);
+      if (!ok) continue;
+      const double dist = cv::norm(*pos(4, "front", m1) - *pos(4, "front", m2));
+      if (dist < best) best = dist, a = m1, b = m2;
+    }
+  ASSERT_FALSE(a.empty());
+  ASSERT_EQ(Correct(s, "swap --view right --markers " + a + "," + b + " --frames 3-5").code, 0);
+  const auto right_after = swaps_of("right");
+  for (int f = 3; f <= 5; ++f) {
+    ASSERT_TRUE(right_after.count(f)) << "frame " << f;
+    const auto& list = right_after.at(f);
+    EXPECT_NE(std::find(list.begin(), list.end(), a), list.end()) << a << " at frame " << f;
+    EXPECT_NE(std::find(list.begin(), list.end(), b), list.end()) << b << " at frame " << f;
+  }
+  for (int f : {2, 6})  // outside the swapped frames nothing changed
+    EXPECT_EQ(right_after.count(f) ? right_after.at(f) : std::vector<std::string>{},
+              right_before.count(f) ? right_before.at(f) : std::vector<std::string>{})
+        << "frame " << f;
+
+  // Without --swaps the output is the review list alone (the contract before --swaps).
+  const CliRun plain = test_util::RunMirrorcap("review --json --session " + s.string(), s);
+  EXPECT_FALSE(nlohmann::json::parse(plain.out).contains("swaps"));
+  const CliRun text = test_util::RunMirrorcap("review --swaps --session " + s.string(), s);
+  EXPECT_NE(text.out.find("likely label swaps\n"), std::string::npos) << text.out;
 }
 
 // A child process makes edits through a journal-mode session and acknowledges each on a

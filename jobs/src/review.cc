@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/trajectories/frame_review.h"
 
 namespace mirrorcap {
 
@@ -35,6 +36,21 @@ std::vector<ReviewItem> ReviewList(const Tracks2D& tracks) {
     out.push_back(std::move(r));
   }
   return out;  // All() is sorted by frame, view, marker
+}
+
+std::vector<SwapSuspectItem> SwapSuspectList(const Tracks2D& tracks, const ViewLayout& layout) {
+  std::vector<SwapSuspectItem> out;
+  for (int frame : tracks.Frames()) {
+    const auto per_view = LayoutWindingSuspects(tracks.AtFrame(frame), layout);
+    for (size_t v = 0; v < per_view.size(); ++v) {
+      std::vector<WindingSuspect> suspects = per_view[v];
+      std::sort(suspects.begin(), suspects.end(),
+                [](const WindingSuspect& a, const WindingSuspect& b) { return a.marker < b.marker; });
+      for (const WindingSuspect& w : suspects)
+        out.push_back({frame, layout.views[v].name, w.marker, w.kept, w.triples});
+    }
+  }
+  return out;
 }
 
 SessionFrames CorrectableFrames(const Session& session) {

@@ -7,6 +7,7 @@
 #include <set>
 #include <utility>
 
+#include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/trajectories/triangulation.h"
 
 namespace mirrorcap {
@@ -122,6 +123,23 @@ std::vector<std::vector<WindingSuspect>> FrameWindingSuspects(
   std::vector<std::vector<WindingSuspect>> out;
   for (const std::string& m : mirror_views)
     out.push_back(WindingSuspects(by_view[front_view], by_view[m], options));
+  return out;
+}
+
+std::vector<std::vector<WindingSuspect>> LayoutWindingSuspects(
+    const std::vector<Observation>& frame_rows, const ViewLayout& layout,
+    const WindingCheckOptions& options) {
+  std::vector<std::vector<WindingSuspect>> out(layout.views.size());
+  int front = -1;
+  std::vector<std::string> mirrors;
+  std::vector<size_t> mirror_index;
+  for (size_t v = 0; v < layout.views.size(); ++v) {
+    if (!layout.views[v].mirror && front < 0) front = int(v);
+    if (layout.views[v].mirror) mirrors.push_back(layout.views[v].name), mirror_index.push_back(v);
+  }
+  if (front < 0 || mirrors.empty()) return out;
+  auto found = FrameWindingSuspects(frame_rows, layout.views[front].name, mirrors, options);
+  for (size_t i = 0; i < found.size(); ++i) out[mirror_index[i]] = std::move(found[i]);
   return out;
 }
 

@@ -26,6 +26,18 @@ std::string ReviewReason(TrackStatus status);
 // Every observation whose status needs review (NeedsReview), by frame, view, marker.
 std::vector<ReviewItem> ReviewList(const Tracks2D& tracks);
 
+// A likely left/right label swap in a mirror view: the marker's triangles with its neighbours
+// keep their winding between the front view and the mirror, which a planar mirror reverses
+// (WindingSuspects in mirrorcap/trajectories/frame_review.h; the GUI shows the same flags).
+struct SwapSuspectItem {
+  int frame = 0;
+  std::string view, marker;  // a mirror view
+  int kept = 0, triples = 0;  // triples that kept their winding, of those usable
+};
+
+// Every swap suspect of the take, by frame, then view (layout order), then marker.
+std::vector<SwapSuspectItem> SwapSuspectList(const Tracks2D& tracks, const ViewLayout& layout);
+
 // The frames a correction may touch: the session's tracked range (to_frame -1: up to the
 // last frame with tracks).
 struct SessionFrames {

@@ -16,6 +16,8 @@
 
 namespace mirrorcap {
 
+struct ViewLayout;
+
 // One marker's reprojection residuals at one frame.
 struct MarkerResidual {
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -72,5 +74,12 @@ std::vector<WindingSuspect> WindingSuspects(const std::vector<LabeledPoint>& fro
 std::vector<std::vector<WindingSuspect>> FrameWindingSuspects(
     const std::vector<Observation>& frame_rows, const std::string& front_view,
     const std::vector<std::string>& mirror_views, const WindingCheckOptions& options = {});
+
+// The same for every mirror view of `layout` against its front view (the first view that is
+// not a mirror): suspects per layout view, by view index (empty for the front and plain
+// views, and for every view when the layout has no front view or no mirror).
+std::vector<std::vector<WindingSuspect>> LayoutWindingSuspects(
+    const std::vector<Observation>& frame_rows, const ViewLayout& layout,
+    const WindingCheckOptions& options = {});
 
 }  // namespace mirrorcap
