@@ -30,6 +30,11 @@ states=(
   "retracked-marks|--do next_marker,nudge_right,retrack_forward"
   "swap-suspect|--do view_2 --select M09"
   "new-take-dialog|take"
+  "details|--do next_frame,next_frame,next_frame,next_frame,next_frame,next_frame,next_frame,mode_details,compute_details"
+  "details-overlay|--do next_frame,next_frame,next_frame,next_frame,next_frame,next_frame,next_frame,mode_details,confidence_overlay,compute_details"
+  "layout|--do mode_layout"
+  "export|--do mode_export"
+  "export-done|--do mode_export,click:export_trajectories"
 )
 for size in 1920x1080 1366x768; do
   for entry in "${states[@]}"; do
@@ -52,5 +57,5 @@ session=$out/take01
 rm -rf "$session" && cp -r "$base" "$session"
 QT_SCALE_FACTOR=2 xvfb-run -a -s "-screen 0 3840x2160x24" "$build/mirrorcap-gui" "$session" \
   --select M05 --size 1920x1080 --screenshot "$out/hidpi-200_1920x1080.png" 2>/dev/null | grep -v '^$' || true
-rm -rf "$out/take01" "$base"
+rm -rf "$out/take01" "$out"/take01_* "$base"
 echo "screenshots in $out"

@@ -8,17 +8,28 @@ add_library(mirrorcap_ui STATIC
   include/mirrorcap/ui/main_window.h
   include/mirrorcap/ui/shortcuts.h
   include/mirrorcap/ui/new_session_dialog.h
+  include/mirrorcap/ui/job_runner.h
+  include/mirrorcap/ui/export_panel.h
+  include/mirrorcap/ui/details_panel.h
+  include/mirrorcap/ui/image_tile.h
+  include/mirrorcap/ui/layout_panel.h
+  src/option_form.h
   src/presenter.cc
   src/widgets.cc
   src/main_window.cc
   src/shortcuts.cc
   src/new_session_dialog.cc
+  src/job_runner.cc
+  src/export_panel.cc
+  src/details_panel.cc
+  src/image_tile.cc
+  src/layout_panel.cc
 )
 set_target_properties(mirrorcap_ui PROPERTIES AUTOMOC ON)
 target_include_directories(mirrorcap_ui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mirrorcap_ui
   PUBLIC Qt6::Widgets mirrorcap_jobs mirrorcap_tracking mirrorcap_capture mirrorcap_calib
-  PRIVATE mirrorcap_trajectories opencv_imgproc)
+  PRIVATE mirrorcap_trajectories opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(mirrorcap_ui PRIVATE MIRRORCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 add_executable(mirrorcap-gui app/main.cc)

@@ -4,6 +4,7 @@
 // Options for scripts (scripts/gui_screenshots.sh) and tests:
 //   --size WxH            window size (default: the last one, or 1600x960)
 //   --do a,b,...          trigger these actions (shortcut table ids) once the frame is shown
+//                         (click:NAME clicks the window's button of that object name)
 //   --select M            select marker M (in order with the --do actions)
 //   --unmirror            mirror views un-mirrored
 //   --retrack-delay-ms N  slow re-tracks down (a screenshot of one running)
@@ -13,12 +14,15 @@
 
 #include <cstdio>
 
+#include <QAbstractButton>
 #include <QApplication>
 #include <QElapsedTimer>
 #include <QScreen>
 #include <QStringList>
 #include <QTimer>
 
+#include "mirrorcap/ui/details_panel.h"
+#include "mirrorcap/ui/export_panel.h"
 #include "mirrorcap/ui/main_window.h"
 #include "mirrorcap/ui/presenter.h"
 #include "mirrorcap/ui/widgets.h"
@@ -106,6 +110,14 @@ int main(int argc, char** argv) {
     WaitFor([&] { return !presenter->IsOpen() || presenter->image_frame() == presenter->frame(); }, 5000);
     for (const QString& id : actions) {
       if (id.startsWith("select:")) presenter->Select(id.mid(7).toStdString());
+      else if (id.startsWith("click:")) {  // a button of the window by its object name
+        auto* b = window.findChild<QAbstractButton*>(id.mid(6));
+        if (!b) {
+          std::fprintf(stderr, "mirrorcap-gui: error: --do: no button '%s'\n", qPrintable(id.mid(6)));
+          return 2;
+        }
+        b->click();
+      }
       else if (QAction* a = window.action(id.toStdString())) a->trigger();
       else {
         std::fprintf(stderr, "mirrorcap-gui: error: --do: no action '%s'\n", qPrintable(id));
@@ -114,6 +126,9 @@ int main(int argc, char** argv) {
       Pump(50);
     }
     WaitFor([&] { return !presenter->IsOpen() || presenter->image_frame() == presenter->frame(); }, 5000);
+    // Exports and detail computations started by the actions: their result is the picture.
+    WaitFor([&] { return !window.details_panel()->running() && !window.export_panel()->running(); },
+            60000);
     Pump(delay_ms > 0 ? 700 : 200);
     // A dialog over the window (the new-take dialog) is what the screen shows: grab it.
     QWidget* modal = QApplication::activeModalWidget();

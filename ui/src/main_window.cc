@@ -6,6 +6,7 @@
 #include <thread>
 
 #include <QAction>
+#include <QActionGroup>
 #include <QApplication>
 #include <QCheckBox>
 #include <QCloseEvent>
@@ -43,6 +44,9 @@
 #include <QVBoxLayout>
 
 #include "mirrorcap/jobs/track_job.h"
+#include "mirrorcap/ui/details_panel.h"
+#include "mirrorcap/ui/export_panel.h"
+#include "mirrorcap/ui/layout_panel.h"
 #include "mirrorcap/ui/new_session_dialog.h"
 #include "mirrorcap/ui/presenter.h"
 #include "mirrorcap/ui/shortcuts.h"
@@ -111,6 +115,12 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   setCentralWidget(stack_);
   BuildStartPage();
   BuildWorkspace();
+  details_ = new DetailsPanel(presenter_, stack_);
+  stack_->addWidget(details_);
+  layout_ = new LayoutPanel(presenter_, stack_);
+  stack_->addWidget(layout_);
+  export_ = new ExportPanel(presenter_, stack_);
+  stack_->addWidget(export_);
   BuildActions();
   status_ = new QLabel(this);
   statusBar()->addPermanentWidget(status_);
@@ -131,7 +141,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     // residual column came: "..." instead of the labels, seen in the screenshots).
     table_->horizontalHeader()->setSectionResizeMode(QHeaderView::ResizeToContents);
     table_->horizontalHeader()->setStretchLastSection(false);
-    stack_->setCurrentWidget(workspace_);
+    SetMode(Mode::kCorrect);
     UpdateTitle();
     UpdateStatus();
   });
@@ -409,6 +419,18 @@ void MainWindow::BuildActions() {
          help_->raise();
          help_->show();
        }},
+      {"mode_correct", [this] { SetMode(Mode::kCorrect); }},
+      {"mode_details", [this] { SetMode(Mode::kDetails); }},
+      {"mode_layout", [this] { SetMode(Mode::kLayout); }},
+      {"mode_export", [this] { SetMode(Mode::kExport); }},
+      {"compute_details",
+       [this] {
+         if (mode_ == Mode::kDetails) details_->Compute();
+       }},
+      {"confidence_overlay",
+       [this] {
+         if (mode_ == Mode::kDetails) details_->SetConfidenceOverlay(!details_->confidence_overlay());
+       }},
       {"open", [this] { OpenDialog(); }},
       {"quit", [this] { close(); }},
   };
@@ -422,8 +444,10 @@ void MainWindow::BuildActions() {
   std::map<std::string, QMenu*> menus;
   const std::map<std::string, QString> menu_of = {
       {"Session", tr("&File")}, {"Frames", tr("&Navigate")}, {"Selection", tr("&Navigate")},
-      {"Correct", tr("&Edit")}, {"Track", tr("&Track")},     {"View", tr("&View")}};
-  for (const QString& name : {tr("&File"), tr("&Edit"), tr("&Navigate"), tr("&Track"), tr("&View")})
+      {"Correct", tr("&Edit")}, {"Track", tr("&Track")},     {"View", tr("&View")},
+      {"Mode", tr("&Mode")}};
+  for (const QString& name :
+       {tr("&File"), tr("&Edit"), tr("&Navigate"), tr("&Track"), tr("&View"), tr("&Mode")})
     menus[S(name)] = menuBar()->addMenu(name);
 
   for (const ShortcutSpec& spec : ShortcutTable()) {
@@ -447,10 +471,26 @@ void MainWindow::BuildActions() {
     });
     addAction(a);  // shortcuts work whichever widget has focus
     actions_[spec.id] = a;
+    action_group_[spec.id] = spec.group;
     const auto m = menu_of.find(spec.group);
     if (m != menu_of.end()) menus[S(m->second)]->addAction(a);
   }
   actions_["unmirror"]->setCheckable(true);
+  // The mode bar: one checkable button per mode, the current one down.
+  mode_bar_ = new QToolBar(tr("Mode"), this);
+  mode_bar_->setObjectName("mode_bar");
+  mode_bar_->setMovable(false);
+  mode_bar_->setToolButtonStyle(Qt::ToolButtonTextOnly);
+  auto* modes = new QActionGroup(this);
+  for (const char* id : {"mode_correct", "mode_details", "mode_layout", "mode_export"}) {
+    QAction* a = actions_[id];
+    a->setCheckable(true);
+    modes->addAction(a);
+    mode_bar_->addAction(a);
+  }
+  actions_["mode_correct"]->setChecked(true);
+  menuBar()->setCornerWidget(mode_bar_, Qt::TopRightCorner);  // no row of its own
+  mode_bar_->setEnabled(false);
   // File menu extras.
   QMenu* file = menus[S(tr("&File"))];
   auto* example = new QAction(tr("Open bundled example"), this);
@@ -462,9 +502,36 @@ void MainWindow::BuildActions() {
     presenter_->Close();
     RefreshRecent();
     stack_->setCurrentWidget(start_page_);
+    mode_bar_->setEnabled(false);
     UpdateTitle();
   });
   file->insertAction(actions_["quit"], close_session);
+}
+
+bool MainWindow::SetMode(Mode mode) {
+  if (!presenter_->IsOpen()) return false;
+  mode_ = mode;
+  QWidget* page = mode == Mode::kExport    ? static_cast<QWidget*>(export_)
+                  : mode == Mode::kDetails ? static_cast<QWidget*>(details_)
+                  : mode == Mode::kLayout  ? static_cast<QWidget*>(layout_)
+                                           : workspace_;
+  stack_->setCurrentWidget(page);
+  mode_bar_->setEnabled(true);
+  actions_[mode == Mode::kExport    ? "mode_export"
+           : mode == Mode::kDetails ? "mode_details"
+           : mode == Mode::kLayout  ? "mode_layout"
+                                    : "mode_correct"]
+      ->setChecked(true);
+  // The workspace's single keys belong to the workspace: typing in a form elsewhere must not
+  // move markers. Frame navigation and the session/view/mode actions stay.
+  const bool workspace = mode == Mode::kCorrect;
+  for (const auto& [id, group] : action_group_)
+    if (group == "Correct" || group == "Selection" || group == "Track")
+      actions_[id]->setEnabled(workspace || id == "cancel");
+  if (help_->isVisible() && !workspace) help_->hide();
+  if (!workspace) page->setFocus();
+  UpdateTitle();
+  return true;
 }
 
 void MainWindow::Trigger(const std::string& id) {
@@ -665,7 +732,14 @@ void MainWindow::UpdateTitle() {
     setWindowTitle(tr("MirrorCap"));
     return;
   }
-  setWindowTitle(tr("%1 — frame %2 — MirrorCap").arg(presenter_->SessionName()).arg(presenter_->frame()));
+  const QString mode = mode_ == Mode::kExport    ? tr(" — export")
+                       : mode_ == Mode::kDetails ? tr(" — expression details")
+                       : mode_ == Mode::kLayout  ? tr(" — layout")
+                                                 : QString();
+  setWindowTitle(tr("%1 — frame %2%3 — MirrorCap")
+                     .arg(presenter_->SessionName())
+                     .arg(presenter_->frame())
+                     .arg(mode));
 }
 
 void MainWindow::UpdateStatus() {

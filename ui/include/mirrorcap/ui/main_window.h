@@ -1,7 +1,8 @@
 #pragma once
 // The operator application's main window: a start page (open a session, recent sessions, the
-// bundled example) and the correction workspace (three view panes, the marker table, the
-// timeline, the history, the re-track progress). Every action comes from the shortcut table
+// bundled example) and, once a session is open, its modes: the correction workspace (three
+// view panes, the marker table, the timeline, the history, the re-track progress), expression
+// details (details_panel.h), the layout editor (layout_panel.h) and export (export_panel.h), switched from the mode bar or Ctrl+1..4. Every action comes from the shortcut table
 // (shortcuts.h); the presenter (presenter.h) does the work. Thread-safety: GUI thread only.
 
 #include <map>
@@ -20,10 +21,14 @@ class QProgressDialog;
 class QPushButton;
 class QStackedWidget;
 class QTableView;
+class QToolBar;
 
 namespace mirrorcap::ui {
 
+class DetailsPanel;
+class ExportPanel;
 class HelpOverlay;
+class LayoutPanel;
 class NewSessionDialog;
 class HistoryModel;
 class MarkerTableModel;
@@ -55,6 +60,16 @@ class MainWindow : public QMainWindow {
   bool TrackJobRunning() const { return track_ != nullptr; }
   QProgressDialog* track_progress() const;
   void CancelTrackJob();
+
+  // The session's modes (the correction workspace is the one a session opens in). Outside the
+  // workspace its correction, selection and re-track actions are disabled; frame navigation
+  // stays. False when no session is open.
+  enum class Mode { kCorrect, kDetails, kLayout, kExport };
+  bool SetMode(Mode mode);
+  Mode mode() const { return mode_; }
+  ExportPanel* export_panel() const { return export_; }
+  DetailsPanel* details_panel() const { return details_; }
+  LayoutPanel* layout_panel() const { return layout_; }
 
   SessionPresenter* presenter() const { return presenter_; }
   QAction* action(const std::string& id) const;  // from the shortcut table; null if unknown
@@ -120,6 +135,12 @@ class MainWindow : public QMainWindow {
   QLabel* status_ = nullptr;
   HelpOverlay* help_ = nullptr;
   std::map<std::string, QAction*> actions_;
+  std::map<std::string, std::string> action_group_;  // action id -> shortcut table group
+  ExportPanel* export_ = nullptr;
+  DetailsPanel* details_ = nullptr;
+  LayoutPanel* layout_ = nullptr;
+  QToolBar* mode_bar_ = nullptr;
+  Mode mode_ = Mode::kCorrect;
   bool unmirrored_ = false;
   struct TrackRun;  // main_window.cc: the worker, its context, the progress dialog
   std::unique_ptr<TrackRun> track_;

@@ -1,0 +1,53 @@
+#pragma once
+// What the ui test programs share: the offscreen QApplication and the bundled face take
+// tracked once per program into build/test_tmp (then copied per test).
+
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include <QApplication>
+#include <QStandardPaths>
+
+#include "mirrorcap/ui/main_window.h"
+#include "test_util.h"
+
+namespace mirrorcap::ui_test {
+
+inline QApplication* App() {
+  static QApplication* app = [] {
+    qputenv("QT_QPA_PLATFORM", "offscreen");
+    QStandardPaths::setTestModeEnabled(true);  // recent sessions etc. kept out of ~/.config
+    static int argc = 1;
+    static char name[] = "ui_test";
+    static char* argv[] = {name, nullptr};
+    auto* a = new QApplication(argc, argv);
+    QApplication::setOrganizationName("MirrorCapTest");
+    QApplication::setApplicationName("ui_test");
+    mirrorcap::ui::ApplyTheme();
+    return a;
+  }();
+  return app;
+}
+
+inline std::filesystem::path FixtureSession() {
+  static const std::filesystem::path dir = [] {
+    const std::filesystem::path d = test_util::ScratchDir("ui_fixture_session") / "face";
+    const std::string src = std::string(MIRRORCAP_SOURCE_DIR) + "/fixtures/data/face";
+    const auto r = test_util::Shell(test_util::MirrorcapBinary() + " track --input " + src +
+                                    " --layout " + src + "/layout.json --rig " + src +
+                                    "/rig_truth.json --session " + d.string() + " --quiet");
+    EXPECT_EQ(r.code, 0) << r.out;
+    return d;
+  }();
+  return dir;
+}
+
+inline std::filesystem::path FreshSession(const std::string& name) {
+  const std::filesystem::path dir = test_util::ScratchDir("ui_" + name) / "take01";
+  std::filesystem::copy(FixtureSession(), dir, std::filesystem::copy_options::recursive);
+  return dir;
+}
+
+}  // namespace mirrorcap::ui_test
