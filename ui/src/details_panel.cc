@@ -109,7 +109,9 @@ DetailsPanel::DetailsPanel(SessionPresenter* presenter, QWidget* parent)
   auto* form = new QFormLayout(box);
   form->setFieldGrowthPolicy(QFormLayout::AllNonFixedFieldsGrow);
   forms_->details.Add(form, "rbf.k_px", tr("RBF k"));
-  forms_->details.Add(form, "rbf.kernel", tr("RBF kernel"), {"exp", "matern32"});
+  // rbf.kernel is the plain warp's (the refined warp uses Matern 3/2): the result line names
+  // the kernel used, which differed from this box in the first screenshots.
+  forms_->details.Add(form, "rbf.kernel", tr("RBF kernel (plain warp)"), {"exp", "matern32"});
   every_ = new QSpinBox(box);
   every_->setObjectName("every");
   every_->setRange(1, 10000);
@@ -308,7 +310,7 @@ void DetailsPanel::Finished(const QString& error, bool cancelled) {
   UpdateFrameLabel();
   result_label_->setText(
       tr("frame %1 against neutral frame %2 (keyframes %3..%4, %5 computed)\n"
-         "kernel %6; marker radius %7 px; mask %8 % of the image; not trusted and refilled "
+         "kernel used %6; marker radius %7 px; mask %8 % of the image; not trusted and refilled "
          "%9 %; dense correction rms %10 px\n"
          "ratio image: grey = 1, black %11, white %12")
           .arg(res->frame)
@@ -344,7 +346,7 @@ void DetailsPanel::ShowResult() {
                           .arg(r.crop.y + r.crop.height);
   tiles_[0]->SetImage(r.neutral, tr("frame %1; %2").arg(r.neutral_frame).arg(box));
   tiles_[1]->SetImage(overlay ? r.warped_overlay : r.warped,
-                      tr("frame %1 in the neutral frame's pixels").arg(r.frame));
+                      tr("frame %1 in the neutral frame's pixels (dots: the neutral's)").arg(r.frame));
   tiles_[2]->SetImage(overlay ? r.ratio_overlay : r.ratio_image,
                       tr("frame %1 / neutral, %2 ± %3").arg(r.frame).arg(1).arg(kRatioDisplayRange));
   tiles_[3]->SetImage(r.normal, tr("frame %1, tangent space (+y up)").arg(r.frame));

@@ -205,7 +205,7 @@ QWidget* ExportPanel::BuildSequences() {
   neutral_->setToolTip(tr("Neutral frame index (--neutral)"));
   form->addRow(tr("neutral frame"), neutral_);
   forms_->details.Add(form, "rbf.k_px", tr("RBF k"));
-  forms_->details.Add(form, "rbf.kernel", tr("RBF kernel"), {"exp", "matern32"});
+  forms_->details.Add(form, "rbf.kernel", tr("RBF kernel (plain warp)"), {"exp", "matern32"});
   forms_->details.Add(form, "ratio.smooth_sigma_px", tr("ratio smoothing σ"));
   forms_->details.Add(form, "ratio.marker_radius_px", tr("marker radius (0: estimate)"));
   normals_ = new QCheckBox(tr("normal maps (normal/)"), box);

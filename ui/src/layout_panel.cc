@@ -166,18 +166,24 @@ void LayoutCanvas::paintEvent(QPaintEvent*) {
       const bool sel = v == view_ && i == vertex_;
       p.setPen(QPen(sel ? Qt::white : c, 1.5));
       p.setBrush(sel ? QBrush(Qt::white) : QBrush(QColor(22, 23, 26)));
-      p.drawRect(QRectF(poly[i] - QPointF(4, 4), QSizeF(8, 8)));
+      p.drawRect(QRectF(poly[i] - QPointF(3, 3), QSizeF(6, 6)));
     }
     if (!poly.isEmpty()) {
+      // The name on a dark plate inside the polygon, a fifth down from its top: at the box's
+      // corner it sat on the sloping mirror edges' vertices (seen in the screenshots).
       QFont f = font();
       f.setBold(true);
       p.setFont(f);
       const QRectF box = poly.boundingRect();
       const QString label = Q(view.name) + (view.mirror ? tr(" (mirror)") : QString());
-      p.setPen(Qt::black);
-      p.drawText(box.topLeft() + QPointF(7, 19), label);
+      const QFontMetrics fm(f);
+      QRectF plate(0, 0, fm.horizontalAdvance(label) + 12, fm.height() + 4);
+      plate.moveCenter(QPointF(box.center().x(), box.top() + box.height() * 0.2));
+      p.setPen(Qt::NoPen);
+      p.setBrush(QColor(10, 11, 13, 190));
+      p.drawRoundedRect(plate, 3, 3);
       p.setPen(c);
-      p.drawText(box.topLeft() + QPointF(6, 18), label);
+      p.drawText(plate, Qt::AlignCenter, label);
     }
   }
 }

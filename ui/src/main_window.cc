@@ -482,9 +482,15 @@ void MainWindow::BuildActions() {
   mode_bar_->setMovable(false);
   mode_bar_->setToolButtonStyle(Qt::ToolButtonTextOnly);
   auto* modes = new QActionGroup(this);
-  for (const char* id : {"mode_correct", "mode_details", "mode_layout", "mode_export"}) {
+  // Short button texts (the menu keeps the long ones): the long ones crowded the menu bar.
+  const std::pair<const char*, QString> mode_buttons[] = {{"mode_correct", tr("Correct")},
+                                                          {"mode_details", tr("Details")},
+                                                          {"mode_layout", tr("Layout")},
+                                                          {"mode_export", tr("Export")}};
+  for (const auto& [id, button] : mode_buttons) {
     QAction* a = actions_[id];
     a->setCheckable(true);
+    a->setIconText(button);
     modes->addAction(a);
     mode_bar_->addAction(a);
   }
