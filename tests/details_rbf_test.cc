@@ -80,7 +80,7 @@ TEST(RbfWarp, ReproducesAffineMapsAndIdentityExactly) {
 
 TEST(RbfWarp, MaternKernelInterpolatesAndItsCoarseMapIsAccurate) {
   // The smooth kernel the refined pipeline uses: it interpolates the markers exactly, keeps the
-  // side conditions, and its dense map needs no cusp correction (bilinear between nodes).
+  // side conditions, and its dense map needs no cusp correction (cubic between nodes).
   const cv::Size size(720, 480);
   const auto from = RandomPoints(300, size, 18, 3);
   std::vector<cv::Point2d> to;
@@ -107,9 +107,9 @@ TEST(RbfWarp, MaternKernelInterpolatesAndItsCoarseMapIsAccurate) {
         max_err = std::max(max_err, std::hypot(m[0] - e.x, m[1] - e.y));
       }
     std::printf("Matern grid step %d: max |map - exact| %.4f px\n", step, max_err);
-    // (Without the cusp correction the error is bilinear's alone: measured 0.023 / 0.081 px;
-    // the refined pipeline evaluates this kernel at step 4.)
-    EXPECT_LT(max_err, step <= 4 ? 0.03 : 0.1) << "step " << step;
+    // Cubic between the nodes: measured 0.001 / 0.010 px (bilinear was 0.023 / 0.081 px); the
+    // refined pipeline evaluates this kernel at step 8.
+    EXPECT_LT(max_err, step <= 4 ? 0.003 : 0.02) << "step " << step;
   }
 }
 

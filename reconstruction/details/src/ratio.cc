@@ -368,22 +368,12 @@ struct RatioExtractor::Impl {
   cv::Ptr<cv::DISOpticalFlow> flow;
   // Work buffers reused between frames (fresh large allocations cost page faults per frame).
   cv::Mat frame_f, map, warped, warped8, dev, dev_s, conf, flow_up, grid, composed, log_ratio;
+  cv::Mat frame_luma, warped_luma;  // CV_32F with the flow: the frame's luminance, RBF-warped (roi)
 };
 
 namespace {
 
 inline float LumaOf(float b, float g, float r) { return 0.114f * b + 0.587f * g + 0.299f * r; }
-
-cv::Mat HighPass8U(const cv::Mat& luma, double sigma) {
-  cv::Mat l, low, hp, out;
-  cv::max(luma, 1.0, l);
-  cv::log(l, l);
-  cv::GaussianBlur(l, low, {0, 0}, sigma);
-  hp = l - low;
-  // +-0.25 in ln units (about +-28 % contrast) spans the 8-bit range.
-  hp.convertTo(out, CV_8U, 255.0 / 0.5, 128.0);
-  return out;
-}
 
 // max over channels of |grad ln F| (1/px) on a lightly smoothed copy (sensor noise alone must
 // not look like an edge), then its local maximum over 3 x 3: a registration error of a few
@@ -429,6 +419,28 @@ cv::Mat Shrink(const cv::Mat& img, int scale) {
   return out;
 }
 
+// The flow's input: the log-intensity high-pass ln L - G * ln L of a CV_32F luminance (levels),
+// clipped to +-0.25 ln units (about +-28 % contrast) as CV_8U (128 = 0), area-averaged to
+// 1 / scale. The Gaussian low-pass (sigma_px, full-resolution px) is taken at 1 / scale and
+// upsampled (it is smooth there; a quarter of the cost); the difference, its clipping and
+// rounding stay at full resolution (taking them after the average instead cost 0.01 of wrinkle
+// correlation on the fixture).
+cv::Mat FlowHighPass(const cv::Mat& luma, double sigma_px, int scale) {
+  cv::Mat l, low, out;
+  cv::max(luma, 1.0, l);
+  cv::log(l, l);
+  if (scale > 1) {
+    cv::Mat small;
+    cv::GaussianBlur(Shrink(l, scale), small, {0, 0}, sigma_px / scale);
+    cv::resize(small, low, l.size(), 0, 0, cv::INTER_LINEAR);
+  } else {
+    cv::GaussianBlur(l, low, {0, 0}, sigma_px);
+  }
+  const cv::Mat hp = l - low;
+  hp.convertTo(out, CV_8U, 255.0 / 0.5, 128.0);
+  return Shrink(out, scale);
+}
+
 // Normalised convolution at `scale`: sum(G * w v) / sum(G * w) for each channel of v
 // (CV_32FC4), returned at full roi size; 0 where no weight is near.
 cv::Mat WeightedSmooth(const cv::Mat& v, const cv::Mat& w, double sigma_px, int scale) {
@@ -468,10 +480,9 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   m.options = options;
   m.rbf = options.rbf;
   if (options.refine.mode == RefineMode::kFlow && options.refine.smooth_kernel) {
-    // The smooth kernel's map has no cusp correction (rbf_warp.h): bilinear between nodes
-    // alone is as accurate as the exp kernel's corrected step-8 map only at step 4.
+    // (Its dense map is cubic between the nodes: at the exp kernel's grid step it is the more
+    // accurate of the two, rbf_warp.h.)
     m.rbf.kernel = RbfKernel::kMatern32;
-    m.rbf.grid_step_px = std::min(m.rbf.grid_step_px, 4);
   }
   m.context = context;
   m.size = neutral_bgr.size();
@@ -605,7 +616,7 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   }
   if (ro.mode == RefineMode::kFlow) {
     m.flow_scale = ro.flow_scale;
-    m.highpass0 = Shrink(HighPass8U(m.neutral_luma(m.roi), ro.highpass_sigma_px), m.flow_scale);
+    m.highpass0 = FlowHighPass(m.neutral_luma(m.roi), ro.highpass_sigma_px, m.flow_scale);
     // Flow weights: texture strength (where a flow is measurable), only inside the mask.
     cv::Mat hp, gx, gy, e;
     m.highpass0.convertTo(hp, CV_32F, 0.5 / 255.0);
@@ -656,13 +667,14 @@ cv::Mat ExplainedShare(const cv::Mat& h0, const cv::Mat& h1, const cv::Mat& flow
   return gain;
 }
 
-// The smoothed residual flow (neutral px, roi layout) between the high-passes, regularised so
-// it cannot bend to absorb a crease (see RefineOptions).
+// The smoothed residual flow (neutral px, roi layout) between the high-passes of the neutral and
+// of `warped_luma` (the RBF-warped frame's luminance over the roi), regularised so it cannot
+// bend to absorb a crease (see RefineOptions).
 // Returns the flow in m.flow_up (roi size) and its RMS inside the mask (px).
-double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
+double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_luma) {
   const RefineOptions& ro = m.options.refine;
   const int sc = m.flow_scale;
-  cv::Mat hp1 = Shrink(HighPass8U(Luminance(warped_roi), ro.highpass_sigma_px), sc);
+  cv::Mat hp1 = FlowHighPass(warped_luma, ro.highpass_sigma_px, sc);
   cv::Mat raw;
   m.flow->calc(m.highpass0, hp1, raw);
   // A texture-weighted Gaussian mean with a prior pulling toward zero where there is no
@@ -736,7 +748,7 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_roi) {
   cv::Mat flow;
   cv::merge(f, flow);
   if (sc > 1) {
-    cv::resize(flow, m.flow_up, warped_roi.size(), 0, 0, cv::INTER_LINEAR);
+    cv::resize(flow, m.flow_up, warped_luma.size(), 0, 0, cv::INTER_LINEAR);
   } else {
     flow.copyTo(m.flow_up);
   }
@@ -793,6 +805,15 @@ void Warp(RatioExtractor::Impl& m, const cv::Mat& frame_bgr, const std::vector<c
     if ((keep & kKeepWarp) || (ro.confidence && ro.measured_uncertainty)) m.warped8.convertTo(warped, CV_32F);
   } else {
     ToFloatLevels(frame_bgr, frame);
+    if (ro.mode == RefineMode::kFlow) {
+      // The flow needs only the luminance of the RBF-warped frame (resampling and fill are
+      // linear: the luminance of the warped colours, up to rounding); the colours are
+      // resampled once, through the refined map (Refine).
+      cv::transform(frame, m.frame_luma, cv::Matx13f(0.114f, 0.587f, 0.299f));
+      cv::remap(m.frame_luma, m.warped_luma, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      ApplyFill(m.holes, m.warped_luma);
+      return;
+    }
     cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   }
   // (Without the flow the discs are only filled in the ratio: its taps lie outside them.)
@@ -803,13 +824,13 @@ void Warp(RatioExtractor::Impl& m, const cv::Mat& frame_bgr, const std::vector<c
 }
 
 // The flow refinement: the residual flow left after the RBF warp, composed into m.map, and the
-// frame warped again through the composed map.
+// frame warped (once) through the composed map.
 void Refine(RatioExtractor::Impl& m, FrameDetails& out) {
   const cv::Rect roi = m.roi;
   cv::Mat& map = m.map;
   cv::Mat& frame = m.frame_f;
   cv::Mat& warped = m.warped;
-  out.refine_rms_px = SmoothResidualFlow(m, warped);
+  out.refine_rms_px = SmoothResidualFlow(m, m.warped_luma);
   const cv::Mat& flow = m.flow_up;
   // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
   cv::Mat& grid = m.grid;

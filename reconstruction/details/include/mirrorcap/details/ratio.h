@@ -61,7 +61,7 @@ enum class RefineMode { kNone, kFlow };  // kNone: the paper's plain RBF warp
 struct RefineOptions {
   RefineMode mode = RefineMode::kFlow;
   bool smooth_kernel = true;        // with kFlow: the RBF uses the Matern 3/2 kernel
-                                    // (RbfKernel::kMatern32, same k, map grid step <= 4)
+                                    // (RbfKernel::kMatern32, same k and map grid step)
                                     // instead of the paper's exp(-r/k)
   double highpass_sigma_px = 6.0;   // log-intensity high-pass before the flow, px
   double smooth_sigma_px = 8.0;     // regularisation: weighted Gaussian of the raw flow, px
@@ -93,7 +93,10 @@ struct RefineOptions {
   double max_false_ratio = 0.03;    // drop where |grad ln F_0| * uncertainty exceeds this
   double fill_sigma_px = 6.0;       // refill of dropped pixels: Gaussian of trusted ratios, px
   int flow_scale = 2;               // the flow is computed at 1 / flow_scale resolution (1 or 2)
-  int flow_preset = 2;              // DIS preset: 0 ultrafast, 1 fast, 2 medium (OpenCV's)
+  int flow_preset = 0;              // DIS preset: 0 ultrafast, 1 fast, 2 medium (OpenCV's);
+                                    // the robust smoothing dominates the result: on the face
+                                    // sweep 0 and 2 give the same figures, 0 at a third of
+                                    // the cost (docs/details.md "Speed")
   bool Check(std::string* why) const;
 };
 
