@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "calib_memory_source.h"
 #include "mirrorcap/calib/calibration.h"
@@ -175,17 +176,25 @@ TEST(CharucoCalibration, RecoversTheRigFromMirroredCharucoBoards) {
   }
 }
 
-// Intrinsics-only mode on OpenCV's real sample photos agrees with cv::calibrateCamera on the
-// same detections.
-TEST(IntrinsicsOnly, AgreesWithOpenCvOnRealPhotos) {
+// OpenCV's sample chessboard photos (Debian package opencv-doc): `prefix`01..14.jpg.
+std::vector<cv::Mat> SamplePhotos(const std::string& prefix) {
   const fs::path data = OPENCV_SAMPLE_DATA;
   std::vector<cv::Mat> photos;
   for (int i = 1; i <= 14; ++i) {
     char name[32];
-    std::snprintf(name, sizeof name, "left%02d.jpg", i);
+    std::snprintf(name, sizeof name, "%s%02d.jpg", prefix.c_str(), i);
     if (fs::exists(data / name)) photos.push_back(cv::imread((data / name).string()));
   }
-  if (photos.size() < 10) GTEST_SKIP() << "OpenCV sample photos not found in " << data << " (package opencv-doc)";
+  return photos;
+}
+
+class RealPhotos : public ::testing::TestWithParam<std::string> {};
+
+// Intrinsics-only mode on OpenCV's real sample photos agrees with cv::calibrateCamera on the
+// same detections.
+TEST_P(RealPhotos, IntrinsicsOnlyAgreesWithOpenCv) {
+  const std::vector<cv::Mat> photos = SamplePhotos(GetParam());
+  if (photos.size() < 10) GTEST_SKIP() << "OpenCV sample photos not found in " << OPENCV_SAMPLE_DATA << " (package opencv-doc)";
   testutil::MemorySource source(photos);
   const ViewLayout layout = WholeImageLayout(source.FrameSize());
   CalibrationOptions options;
@@ -211,14 +220,67 @@ TEST(IntrinsicsOnly, AgreesWithOpenCvOnRealPhotos) {
   std::vector<cv::Mat> rvecs, tvecs;
   const double cv_rms = cv::calibrateCamera(object, image, source.FrameSize(), K, dist, rvecs, tvecs);
   const double fx = K.at<double>(0, 0), fy = K.at<double>(1, 1);
-  std::printf("ours fx %.3f fy %.3f rms %.4f; OpenCV fx %.3f fy %.3f rms %.4f (frames %d)\n",
-              result.rig.camera.fx, result.rig.camera.fy, result.rms_px.at("all"), fx, fy, cv_rms,
-              result.frames_used);
+  std::printf("[%s] ours fx %.3f fy %.3f rms %.4f; OpenCV fx %.3f fy %.3f rms %.4f (frames %d)\n",
+              GetParam().c_str(), result.rig.camera.fx, result.rig.camera.fy, result.rms_px.at("all"), fx,
+              fy, cv_rms, result.frames_used);
   EXPECT_EQ(result.frames_used, static_cast<int>(object.size()));
   EXPECT_LT(std::abs(result.rig.camera.fx - fx) / fx, 0.005);
   EXPECT_LT(std::abs(result.rig.camera.fy - fy) / fy, 0.005);
   EXPECT_LT(std::abs(result.rms_px.at("all") - cv_rms) / cv_rms, 0.02);
 }
+
+// The corner refinement is as precise on real photos as OpenCV's own cv::cornerSubPix at the
+// window that suits these photos best (searched here, not assumed): the calibration's RMS on
+// our corners is within 5 % of calibrateCamera's RMS on OpenCV's best-window corners.
+TEST_P(RealPhotos, CornerRefinementMatchesOpenCvsBestWindow) {
+  const std::vector<cv::Mat> photos = SamplePhotos(GetParam());
+  if (photos.size() < 10) GTEST_SKIP() << "OpenCV sample photos not found in " << OPENCV_SAMPLE_DATA << " (package opencv-doc)";
+  testutil::MemorySource source(photos);
+  const ViewLayout layout = WholeImageLayout(source.FrameSize());
+  CalibrationOptions options;
+  options.target = ParseTargetSpec("chessboard:9x6:25");
+  CalibrationResult result = CalibrateRig(DetectTargets(source, layout, options.target, 2), layout, options);
+  const double ours_rms = result.rms_px.at("all");
+
+  const cv::Size pattern(9, 6);
+  std::vector<cv::Point3f> board;
+  for (int r = 0; r < pattern.height; ++r)
+    for (int c = 0; c < pattern.width; ++c) board.emplace_back(25.0f * c, 25.0f * r, 0.0f);
+  std::vector<cv::Mat> greys;
+  std::vector<std::vector<cv::Point2f>> found;
+  for (const cv::Mat& photo : photos) {
+    cv::Mat grey;
+    cv::cvtColor(photo, grey, cv::COLOR_BGR2GRAY);
+    std::vector<cv::Point2f> corners;
+    if (!cv::findChessboardCorners(grey, pattern, corners,
+                                   cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE))
+      continue;
+    greys.push_back(grey);
+    found.push_back(corners);
+  }
+  ASSERT_GE(found.size(), 10u);
+  double best_rms = 1e9;
+  int best_half = 0;
+  for (int half = 2; half <= 15; ++half) {
+    std::vector<std::vector<cv::Point2f>> refined = found;
+    for (size_t i = 0; i < refined.size(); ++i)
+      cv::cornerSubPix(greys[i], refined[i], {half, half}, {-1, -1},
+                       cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.01));
+    std::vector<std::vector<cv::Point3f>> object(refined.size(), board);
+    cv::Mat K, dist;
+    std::vector<cv::Mat> rvecs, tvecs;
+    const double rms = cv::calibrateCamera(object, refined, greys[0].size(), K, dist, rvecs, tvecs);
+    if (rms < best_rms) best_rms = rms, best_half = half;
+  }
+  std::printf("[%s] ours RMS %.4f px (frames %d); cornerSubPix best RMS %.4f px at winSize %d (frames %zu)\n",
+              GetParam().c_str(), ours_rms, result.frames_used, best_rms, best_half, found.size());
+  EXPECT_GE(result.frames_used, static_cast<int>(found.size()));
+  EXPECT_LT(ours_rms, 1.05 * best_rms);
+}
+
+INSTANTIATE_TEST_SUITE_P(OpenCvSamples, RealPhotos, ::testing::Values("left", "right"),
+                         [](const auto& info) { return info.param; });
+
 
 // --- Error paths, on detections synthesised from a known rig (no rendering needed). ---
 

@@ -37,16 +37,52 @@ bool AllInsideMask(const std::vector<cv::Point2f>& pts, const cv::Mat& mask, int
   return true;
 }
 
-// Refinement window: a bit under half the smallest distance between neighbouring corners, so
-// the window never reaches the next corner.
-cv::Size SubPixWindow(const std::vector<cv::Point2f>& corners, int per_row) {
-  double min_d = 1e9;
-  for (size_t i = 0; i + 1 < corners.size(); ++i) {
-    if ((i + 1) % per_row != 0) min_d = std::min(min_d, cv::norm(corners[i] - corners[i + 1]));
-    if (i + per_row < corners.size()) min_d = std::min(min_d, cv::norm(corners[i] - corners[i + per_row]));
+// Refinement window per corner, from the board's own squares around it. cv::cornerSubPix
+// takes every gradient in its window to lie on a line through the corner, so the window must
+// stay off every edge that does not: the far sides of the four squares around the corner and,
+// beyond the outermost corners, the outer squares' outer edge. A square window of half size h
+// reaches h·(|nx|+|ny|) towards a line of normal n. Printed boards often cut the outer squares
+// short (OpenCV's sample photos: about half a square), so beyond the rim the edge is taken at
+// kRimSquareFraction of a square. The window keeps to kWindowFraction of that clearance, the
+// rest being room for blur and for a first guess a pixel or two off (on OpenCV's photos the
+// corners break away at about 0.85). The former single window per board, from its smallest
+// spacing, was too large at the rim of sheared or foreshortened boards (corners pulled 2-10 px
+// by the board's edge) and smaller than it could be elsewhere.
+constexpr double kWindowFraction = 0.6;
+constexpr double kRimSquareFraction = 0.6;
+constexpr int kMinHalfWindow = 2, kMaxHalfWindow = 15;
+
+std::vector<int> SubPixHalfWindows(const std::vector<cv::Point2f>& corners, int cols, int rows) {
+  // Grid point (r, k); one step beyond the rim is extrapolated from the inward neighbour.
+  auto at = [&](int r, int k) {
+    const int rc = std::clamp(r, 0, rows - 1), kc = std::clamp(k, 0, cols - 1);
+    cv::Point2d p = corners[rc * cols + kc];
+    if (r != rc) p += kRimSquareFraction * (p - cv::Point2d(corners[(rc + (r < rc ? 1 : -1)) * cols + kc]));
+    if (k != kc) p += kRimSquareFraction * (p - cv::Point2d(corners[rc * cols + kc + (k < kc ? 1 : -1)]));
+    return p;
+  };
+  std::vector<int> half(corners.size());
+  for (int r = 0; r < rows; ++r) {
+    for (int k = 0; k < cols; ++k) {
+      const cv::Point2d p = corners[r * cols + k];
+      double clearance_px = 1e9;
+      for (int dr : {-1, 1}) {
+        for (int dk : {-1, 1}) {
+          const cv::Point2d u = at(r, k + dk) - p, v = at(r + dr, k) - p;
+          const double area = std::abs(u.x * v.y - u.y * v.x);
+          for (const cv::Point2d& side : {u, v}) {
+            const double len = std::hypot(side.x, side.y);
+            if (len < 1e-6) continue;
+            // The far side parallel to `side` lies area/len away; the window's reach toward it.
+            const double reach = (std::abs(side.x) + std::abs(side.y)) / len;
+            clearance_px = std::min(clearance_px, area / len / reach);
+          }
+        }
+      }
+      half[r * cols + k] = std::clamp(static_cast<int>(kWindowFraction * clearance_px), kMinHalfWindow, kMaxHalfWindow);
+    }
   }
-  const int half = std::clamp(static_cast<int>(min_d * 0.4), 2, 11);
-  return {half, half};
+  return half;
 }
 
 std::optional<TargetDetection> DetectChessboard(const ViewCrop& crop, const cv::Mat& grey,
@@ -62,8 +98,18 @@ std::optional<TargetDetection> DetectChessboard(const ViewCrop& crop, const cv::
     return std::nullopt;
   }
   if (!AllInsideMask(corners, crop.mask, 3)) return std::nullopt;
-  cv::cornerSubPix(grey, corners, SubPixWindow(corners, pattern.width), {-1, -1},
-                   cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 1e-4));
+  const std::vector<int> half = SubPixHalfWindows(corners, pattern.width, pattern.height);
+  // One call per window size (cornerSubPix takes one window for all its points).
+  for (int h = kMinHalfWindow; h <= kMaxHalfWindow; ++h) {
+    std::vector<cv::Point2f> group;
+    for (size_t i = 0; i < corners.size(); ++i)
+      if (half[i] == h) group.push_back(corners[i]);
+    if (group.empty()) continue;
+    cv::cornerSubPix(grey, group, {h, h}, {-1, -1},
+                     cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 50, 1e-4));
+    for (size_t i = 0, g = 0; i < corners.size(); ++i)
+      if (half[i] == h) corners[i] = group[g++];
+  }
   TargetDetection det;
   det.view = crop.view;
   for (size_t i = 0; i < corners.size(); ++i) {
