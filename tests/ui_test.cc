@@ -45,6 +45,7 @@
 #include "mirrorcap/ui/shortcuts.h"
 #include "mirrorcap/ui/widgets.h"
 #include "test_util.h"
+#include "ui_test_util.h"
 
 namespace fs = std::filesystem;
 using namespace mirrorcap;
@@ -52,41 +53,9 @@ using namespace mirrorcap::ui;
 
 namespace {
 
-QApplication* App() {
-  static QApplication* app = [] {
-    qputenv("QT_QPA_PLATFORM", "offscreen");
-    QStandardPaths::setTestModeEnabled(true);  // recent sessions etc. kept out of ~/.config
-    static int argc = 1;
-    static char name[] = "ui_test";
-    static char* argv[] = {name, nullptr};
-    auto* a = new QApplication(argc, argv);
-    QApplication::setOrganizationName("MirrorCapTest");
-    QApplication::setApplicationName("ui_test");
-    ApplyTheme();
-    return a;
-  }();
-  return app;
-}
-
-// The bundled face take tracked once per test program into build/test_tmp, then copied per test.
-fs::path FixtureSession() {
-  static const fs::path dir = [] {
-    const fs::path d = test_util::ScratchDir("ui_fixture_session") / "face";
-    const std::string src = std::string(MIRRORCAP_SOURCE_DIR) + "/fixtures/data/face";
-    const auto r = test_util::Shell(test_util::MirrorcapBinary() + " track --input " + src +
-                                    " --layout " + src + "/layout.json --rig " + src +
-                                    "/rig_truth.json --session " + d.string() + " --quiet");
-    EXPECT_EQ(r.code, 0) << r.out;
-    return d;
-  }();
-  return dir;
-}
-
-fs::path FreshSession(const std::string& name) {
-  const fs::path dir = test_util::ScratchDir("ui_" + name) / "take01";
-  fs::copy(FixtureSession(), dir, fs::copy_options::recursive);
-  return dir;
-}
+using ui_test::App;
+using ui_test::FixtureSession;
+using ui_test::FreshSession;
 
 class Gui : public ::testing::Test {
  protected:

@@ -59,9 +59,9 @@ const std::vector<ShortcutSpec>& ShortcutTable() {
       {"mode_layout", "window", "Mode", "layout editor (view polygons)", {"Ctrl+3"}},
       {"mode_export", "window", "Mode", "export trajectories, ratio images, normal maps",
        {"Ctrl+4"}},
-      {"compute_details", "window", "Mode", "compute this frame's expression details",
+      {"compute_details", "window", "Mode", "(details) compute this frame",
        {"Ctrl+Return"}},
-      {"confidence_overlay", "window", "Mode", "confidence mask overlay on / off", {"C"}},
+      {"confidence_overlay", "window", "Mode", "(details) confidence mask overlay on / off", {"C"}},
       {"open", "window", "Session", "open a session ...", {"Ctrl+O"}},
       {"quit", "window", "Session", "quit", {"Ctrl+Q"}},
   };
