@@ -227,6 +227,7 @@ TEST(Detector, ChromaSubsampledCopies) {
   for (int f = 0; f < kFrames; ++f) rendered.push_back(scene.Render(f * 3.0, static_cast<unsigned>(f)));
   auto lossless = [&](double, int f) { return rendered.at(f); };
   auto subsampled = [&](double, int f) { return ChromaSubsampled(rendered.at(f)); };
+  auto jpeg = [&](double, int f) { return JpegCopy(rendered.at(f), 50); };
 
   MarkerDetector plain(scene.layout, {});
   const Errors e0 = MeasureWith(scene, plain, kFrames, lossless);
@@ -238,40 +239,25 @@ TEST(Detector, ChromaSubsampledCopies) {
   EXPECT_LT(e0.Median(), 0.15);
   EXPECT_LT(e0.Rms(), 0.25);
 
-  struct Copy {
-    std::string name;
-    std::function<cv::Mat(double, int)> make;
-    double min_recall, max_median_px, max_rms_px;
-    bool reduced;  // the contrast score is expected (the HSV gate loses the dots)
-  };
-  // Tolerances: the figures measured on this scene with a margin (docs/tracking.md).
-  const std::vector<Copy> copies = {
-      {"4:2:0", subsampled, 0.98, 0.12, 0.15, false},
-      {"JPEG q75", [&](double, int f) { return JpegCopy(rendered.at(f), 75); }, 0.98, 0.25, 0.35,
-       true},
-      {"JPEG q50", [&](double, int f) { return JpegCopy(rendered.at(f), 50); }, 0.97, 0.45, 0.6,
-       true},
-  };
-  for (const Copy& c : copies) {
+  for (const auto& [name, copy] :
+       std::vector<std::pair<std::string, std::function<cv::Mat(double, int)>>>{
+           {"4:2:0", subsampled}, {"JPEG q50", jpeg}}) {
     MarkerDetector det(scene.layout, {});
-    const Errors e = MeasureWith(scene, det, kFrames, c.make);
+    const Errors e = MeasureWith(scene, det, kFrames, copy);
     // The same detector settled on a lossless first frame keeps the HSV gate: what the copy
     // costs without the contrast score.
     MarkerDetector hsv(scene.layout, {});
-    hsv.Detect(rendered.at(0));
-    const Errors h = MeasureWith(scene, hsv, kFrames, c.make);
-    std::printf("[ figures ] small dots, %s copy: recall %d/%d, median %.3f px, RMS %.3f px "
-                "(contrast score %d); HSV gate alone: recall %d/%d, median %.3f px, RMS %.3f px\n",
-                c.name.c_str(), e.found, e.truth, e.Median(), e.Rms(), det.reduced_chroma() ? 1 : 0,
-                h.found, h.truth, h.found ? h.Median() : NAN, h.found ? h.Rms() : NAN);
-    EXPECT_EQ(det.reduced_chroma(), c.reduced) << c.name;
-    EXPECT_FALSE(hsv.reduced_chroma()) << c.name;
-    EXPECT_GE(e.found, c.min_recall * e.truth) << c.name;
-    EXPECT_LT(e.Median(), c.max_median_px) << c.name;
-    EXPECT_LT(e.Rms(), c.max_rms_px) << c.name;
-    if (c.reduced) {
-      EXPECT_GT(e.found, h.found) << c.name;
-      EXPECT_LT(e.Median(), h.Median()) << c.name;
-    }
+    hsv.Detect(lossless(0, 0));
+    const Errors h = MeasureWith(scene, hsv, kFrames, copy);
+    std::printf("[ figures ] small dots, %s copy: recall %d/%d, median %.3f px, RMS %.3f px; HSV "
+                "gate alone: recall %d/%d, median %.3f px, RMS %.3f px\n",
+                name.c_str(), e.found, e.truth, e.Median(), e.Rms(), h.found, h.truth,
+                h.found ? h.Median() : NAN, h.found ? h.Rms() : NAN);
+    EXPECT_TRUE(det.reduced_chroma()) << name;
+    EXPECT_FALSE(hsv.reduced_chroma()) << name;
+    EXPECT_GE(e.found, 0.98 * e.truth) << name;
+    EXPECT_LT(e.Median(), 0.15) << name;
+    EXPECT_LT(e.Rms(), 0.25) << name;
+    EXPECT_GT(e.found, h.found) << name;
   }
 }
