@@ -10,8 +10,7 @@
 // Size: MIRRORCAP_SWEEP_RIGS (default 20), MIRRORCAP_SWEEP_FRAMES (default 14),
 // MIRRORCAP_SWEEP_SEED (default 15), MIRRORCAP_SWEEP_SUPERSAMPLE (default 2) — the nightly
 // variant is e.g. MIRRORCAP_SWEEP_RIGS=60 MIRRORCAP_SWEEP_FRAMES=36.
-// MIRRORCAP_SWEEP_DIAG=1 prints every wrong trusted row and every far 3D point;
-// MIRRORCAP_SWEEP_ONLY=3,7 runs only those rigs (for looking at them).
+// MIRRORCAP_SWEEP_DIAG=1 prints every wrong trusted row and every far 3D point.
 
 #include <algorithm>
 #include <cmath>
@@ -21,7 +20,6 @@
 #include <map>
 #include <random>
 #include <set>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -30,7 +28,6 @@
 #include <opencv2/videoio.hpp>
 
 #include "mirrorcap/sim/simulator.h"
-#include "mirrorcap/tracking/detector.h"
 #include "mirrorcap/tracking/marker_color.h"
 #include "mirrorcap/tracking/tracker.h"
 #include "mirrorcap/trajectories/reconstruct.h"
@@ -192,15 +189,9 @@ struct RunFigures {
   int points = 0, points_far = 0;
   double far_max_mm = 0;                 // largest error of an unflagged far point
   std::vector<double> err3d_mm;          // 3D error of the points within 5 mm (for the RMS)
-  // Detection alone (MarkerDetector::Detect on every frame, no tracking): resolvable dots with
-  // a detection within 1.5 px, their centre error, detections 3 px from every dot.
-  int det_visible = 0, det_found = 0, det_clutter = 0;
-  std::vector<double> det_err_px;
-  bool det_reduced = false;              // the detector settled on its reduced-chroma path
   double rms3d_mm = NAN, rms3d_sim_mm = NAN;  // absolute; after a best similarity fit
 
   double Recall() const { return visible ? double(tracked) / visible : 1.0; }
-  double DetRecall() const { return det_visible ? double(det_found) / det_visible : 1.0; }
   // The 3D goal after a similarity fit: 0.2 mm at 1280x720, 0.4 mm at 720x480,
   // in between linear in the image width.
   double Rms3dGoalMm() const {
@@ -355,47 +346,6 @@ struct Sweep {
   std::vector<RunFigures> lossless, h264, mjpeg;
 };
 
-// The detector alone on every frame of a copy, scored against the truth (fills the det_*
-// figures): where a lossy copy loses its dots before any tracking.
-void ScoreDetection(const std::string& name, const sim::FaceTake& take,
-                    const std::vector<cv::Mat>& images, const std::string& color,
-                    RunFigures* fig) {
-  DetectorOptions opt;
-  opt.color = ParseMarkerColor(color, "color");
-  MarkerDetector det(take.rig.layout, opt);
-  for (size_t f = 0; f < images.size(); ++f) {
-    const auto dets = det.Detect(images[f]);
-    const auto& ms = take.frames.at(f).markers;
-    for (size_t v = 0; v < dets.size(); ++v) {
-      const int rv = take.rig.rig.ViewIndex(take.rig.layout.views[v].name);
-      if (rv < 0) continue;
-      for (size_t k = 0; k < ms.size(); ++k) {
-        if (!Resolvable(take, rv, ms[k])) continue;
-        ++fig->det_visible;
-        const cv::Point2d p = ms[k].views[rv].center_px;
-        double best = 1e9;
-        for (const Detection& d : dets[v]) best = std::min(best, std::hypot(d.u_px - p.x, d.v_px - p.y));
-        if (best < 1.5) {
-          ++fig->det_found;
-          fig->det_err_px.push_back(best);
-        } else if (Diag()) {
-          std::printf("[ diag    ] %s: missed frame %zu view %zu marker %zu at %.1f,%.1f (nearest "
-                      "detection %.1f px)\n",
-                      name.c_str(), f, v, k, p.x, p.y, std::min(best, 999.0));
-        }
-      }
-      for (const Detection& d : dets[v]) {
-        double best = 1e9;
-        for (const auto& m : ms)
-          best = std::min(best, std::hypot(d.u_px - m.views[rv].center_px.x,
-                                           d.v_px - m.views[rv].center_px.y));
-        if (best > 3) ++fig->det_clutter;
-      }
-    }
-  }
-  fig->det_reduced = det.reduced_chroma();
-}
-
 RunFigures TrackAndScore(const std::string& name, const sim::FaceTake& take,
                          const std::vector<cv::Mat>& images, const std::string& color) {
   TrackerOptions opt;
@@ -412,11 +362,6 @@ RunFigures TrackAndScore(const std::string& name, const sim::FaceTake& take,
   const TrackRunSummary sum = RunAutomaticPass(src, take.rig.layout, &take.rig.rig, opt, 0, 0,
                                                src.FrameCount() - 1, &tracks);
   RunFigures fig = Score(name, take, tracks, sum.termination == TrackRunSummary::Termination::kCompleted);
-  ScoreDetection(name, take, images, color, &fig);
-  std::printf("[ detect  ] %s: reduced chroma %d, recall %d/%d (%.2f %%), median %.3f RMS %.3f px,"
-              " clutter %d\n",
-              name.c_str(), fig.det_reduced ? 1 : 0, fig.det_found, fig.det_visible,
-              100 * fig.DetRecall(), Median(fig.det_err_px), Rms(fig.det_err_px), fig.det_clutter);
   std::printf("[ run     ] %s: %s; recall %d/%d (%.2f %%), 2D median %.3f RMS %.3f px, wrong trusted"
               " %d, clutter %d, wrong flagged %d, untracked %d/%d, labels %d (max %d per marker), 3D far %d/%d"
               " (%d unflagged, max %.1f mm), 3D RMS %.3f / %.3f mm\n",
@@ -439,14 +384,7 @@ const Sweep& RunSweep() {
   const int frames = EnvInt("MIRRORCAP_SWEEP_FRAMES", 14);
     const unsigned seed = static_cast<unsigned>(EnvInt("MIRRORCAP_SWEEP_SEED", 15));
     const int supersample = EnvInt("MIRRORCAP_SWEEP_SUPERSAMPLE", 2);
-    std::set<int> only;
-    if (const char* o = std::getenv("MIRRORCAP_SWEEP_ONLY")) {
-      std::stringstream in(o);
-      for (std::string item; std::getline(in, item, ',');)
-        if (!item.empty()) only.insert(std::atoi(item.c_str()));
-    }
     for (int i = 0; i < rigs; ++i) {
-      if (!only.empty() && !only.count(i)) continue;
       const SweepRig r = DrawRig(seed, i, frames, supersample);
       std::printf("[ rig     ] %s, H.264 crf %d, MJPEG q %d\n", r.name.c_str(), r.h264_crf, r.mjpeg_q);
       const sim::FaceTake take = sim::RenderFaceTake(r.rig, r.render, r.face);
@@ -488,10 +426,6 @@ void PrintTable(const std::string& group, const std::vector<RunFigures>& runs) {
       {"3D points > 1.5 mm off, unflagged", {}, true},
       {"3D RMS absolute (mm)", {}, true},
       {"3D RMS after similarity fit (mm)", {}, true},
-      {"detection alone: recall (%)", {}, false},
-      {"detection alone: median (px)", {}, true},
-      {"detection alone: RMS (px)", {}, true},
-      {"detection alone: clutter blobs", {}, true},
   };
   for (const RunFigures& r : runs) {
     rows[0].values.push_back(100 * r.Recall());
@@ -506,10 +440,6 @@ void PrintTable(const std::string& group, const std::vector<RunFigures>& runs) {
     rows[9].values.push_back(r.UnflaggedFar());
     rows[10].values.push_back(r.rms3d_mm);
     rows[11].values.push_back(r.rms3d_sim_mm);
-    rows[12].values.push_back(100 * r.DetRecall());
-    rows[13].values.push_back(Median(r.det_err_px));
-    rows[14].values.push_back(Rms(r.det_err_px));
-    rows[15].values.push_back(r.det_clutter);
   }
   std::printf("[ table   ] %s, %zu runs: | figure | median | worst |\n", group.c_str(), runs.size());
   for (const Row& row : rows) {
@@ -585,7 +515,7 @@ TEST(RigSweep, WorstRig) {
   for (const char* v : {"MIRRORCAP_SWEEP_RIGS", "MIRRORCAP_SWEEP_FRAMES", "MIRRORCAP_SWEEP_SEED",
                         "MIRRORCAP_SWEEP_SUPERSAMPLE", "MIRRORCAP_SWEEP_REVIEW",
                         "MIRRORCAP_SWEEP_SURFACE_TOL_MM", "MIRRORCAP_SWEEP_OFFSET_TOL_MM",
-                        "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX", "MIRRORCAP_SWEEP_ONLY"})
+                        "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX"})
     if (std::getenv(v)) GTEST_SKIP() << v << " set: the bounds are the default sweep's";
   EXPECT_GE(Worst(s.lossless, recall, false), kRecallBound);
   EXPECT_LE(Worst(s.lossless, wrong), kWrongBound);
