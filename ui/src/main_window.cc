@@ -192,6 +192,10 @@ MainWindow::~MainWindow() {
     track_->context->Cancel();
     track_->worker.join();
   }
+  // Closed while the window is whole: the presenter is a child, and ~QWidget would delete it
+  // after MainWindow's part is gone, when its sessionClosed and the table model's reset still
+  // reach MainWindow's handlers (UBSan: a member call on a QWidget).
+  presenter_->Close();
 }
 
 void MainWindow::BuildStartPage() {
