@@ -39,4 +39,18 @@ locked cmake --build "$B" -j"$JOBS" ${TARGETS:+--target $TARGETS}
 # their fake camera library, which ASan would otherwise refuse to start behind.
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:verify_asan_link_order=0:abort_on_error=0}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
-locked ctest --test-dir "$B" --output-on-failure ${REGEX:+-R "$REGEX"}
+# Mesa's llvmpipe (the animation renderer's EGL context: libLLVM-15 and a swrast driver it
+# dlcloses, so the stacks name no module) and fontconfig (under Qt) leak a few hundred bytes at
+# exit; that cannot be suppressed by name, so the tests loading them run without the leak
+# check. Their address and UB errors still stop them.
+# With a regex, one run of what it picks (set ASAN_OPTIONS=detect_leaks=0 yourself for those).
+GL_TESTS='^(Animation|Gui|Ui)'
+if [ -n "$REGEX" ]; then
+  locked ctest --test-dir "$B" --output-on-failure -R "$REGEX"
+  exit
+fi
+status=0
+locked ctest --test-dir "$B" --output-on-failure -E "$GL_TESTS" || status=$?
+ASAN_OPTIONS="${ASAN_OPTIONS/detect_leaks=1/detect_leaks=0}" \
+  locked ctest --test-dir "$B" --output-on-failure -R "$GL_TESTS" || status=$?
+exit "$status"

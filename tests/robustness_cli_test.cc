@@ -82,6 +82,23 @@ double Seconds(const std::chrono::steady_clock::time_point& t0) {
 
 const std::string kCalib = (kData / "calib").string();
 
+// A time bound for refusing a huge input that holds on a slow machine (sanitizers, load) and
+// still catches the superlinear costs these tests guard against (23 s and 196 s before the
+// fixes, against well under a second now): a few times what this machine takes, right now, to
+// start the CLI on the plain calibration take and to read `input` into memory and parse it
+// as JSON where it is JSON.
+double RefusalBudgetSeconds(const fs::path& input) {
+  auto t0 = std::chrono::steady_clock::now();
+  const CliRun plain = Cli("info --input " + kCalib);
+  EXPECT_EQ(plain.code, 0) << plain.err;
+  const double startup_s = Seconds(t0);
+  t0 = std::chrono::steady_clock::now();
+  const std::string text = test_util::ReadFile(input);
+  if (input.extension() == ".json") EXPECT_FALSE(json::parse(text).is_null());
+  const double read_s = Seconds(t0);
+  return 3 * (startup_s + read_s) + 2.0;
+}
+
 // --- JSON bounds -------------------------------------------------------------------------
 
 TEST(RobustnessCli, JsonNumberBeyondDoubleRangeNamesTheFileAndField) {
@@ -134,9 +151,10 @@ TEST(RobustnessCli, PolygonWithTenToTheFiveVerticesIsRefusedFast) {
   }
   l["views"] = json::array({{{"name", "front"}, {"mirror", false}, {"polygon", poly}}});
   WriteJsonAtomic(dir / "layout.json", l);
+  const double budget_s = RefusalBudgetSeconds(dir / "layout.json");
   const auto t0 = std::chrono::steady_clock::now();
   const CliRun r = Cli("info --input " + kCalib + " --layout " + (dir / "layout.json").string());
-  EXPECT_LT(Seconds(t0), 5.0);
+  EXPECT_LT(Seconds(t0), budget_s);
   ExpectOneLineError(r, {"layout.json", "views[0]", "100000 vertices", "4096"});
 }
 
@@ -189,9 +207,10 @@ TEST(RobustnessCli, MegabyteLabelIsRefusedFastWithAShortMessage) {
   const std::string label(2000000, 'M');
   const fs::path s =
       BareSession("long_label", rig, kHeader + "0,front," + label + ",10.0,10.0,tracked\n");
+  const double budget_s = RefusalBudgetSeconds(s / "tracks2d.csv");
   auto t0 = std::chrono::steady_clock::now();
   CliRun r = Reconstruct(s);
-  EXPECT_LT(Seconds(t0), 10.0);
+  EXPECT_LT(Seconds(t0), budget_s);
   ExpectOneLineError(r, {"tracks2d.csv", "line 2", "marker label", "2000000 bytes"});
 
   // A long bad number is not echoed whole either.
@@ -199,7 +218,7 @@ TEST(RobustnessCli, MegabyteLabelIsRefusedFastWithAShortMessage) {
                                   kHeader + "0,front,M1," + std::string(1000000, '9') + "x,10.0,tracked\n");
   t0 = std::chrono::steady_clock::now();
   r = Reconstruct(s2);
-  EXPECT_LT(Seconds(t0), 10.0);
+  EXPECT_LT(Seconds(t0), budget_s);
   ExpectOneLineError(r, {"tracks2d.csv", "line 2", "u_px"});
 }
 
@@ -411,7 +430,7 @@ TEST(RobustnessCli, FailingTrackLeavesTheExistingSessionByteIdentical) {
   }
 
   // reconstruct refuses to write over the session's own tracks (any spelling of the path).
-  for (const std::string out : {(s / "tracks2d.csv").string(), (s / "." / "tracks2d.csv").string(),
+  for (const std::string& out : {(s / "tracks2d.csv").string(), (s / "." / "tracks2d.csv").string(),
                                 (s / "tracks2d.base.csv").string()}) {
     r = Cli("reconstruct --session " + s.string() + " --out " + out);
     ExpectOneLineError(r, {"--out", "choose another output file"});
@@ -636,7 +655,7 @@ TEST(RobustnessCli, FailingTransferToAFolderLeavesNoFrames) {
 // fuzz_target_spec: a board dimension beyond int made std::stoi throw out_of_range (exit 1).
 TEST(RobustnessCli, FuzzTargetSpecWithHugeCountIsAnInputError) {
   const fs::path dir = Fresh("fuzz_target_spec");
-  for (const std::string spec : {"charuco:" + std::string(38, '3') + "7x5:30:4:4_500",
+  for (const std::string& spec : {"charuco:" + std::string(38, '3') + "7x5:30:4:4_500",
                                  "chessboard:9x6:" + std::string(400, '9'),
                                  "chessboard:9x" + std::string(100000, '6') + ":20"}) {
     const CliRun r = Cli("calibrate --input " + kCalib + " --target " + spec + " --out " +
