@@ -94,7 +94,9 @@ double RefusalBudgetSeconds(const fs::path& input) {
   const double startup_s = Seconds(t0);
   t0 = std::chrono::steady_clock::now();
   const std::string text = test_util::ReadFile(input);
-  if (input.extension() == ".json") EXPECT_FALSE(json::parse(text).is_null());
+  if (input.extension() == ".json") {
+    EXPECT_FALSE(json::parse(text).is_null());
+  }
   const double read_s = Seconds(t0);
   return 3 * (startup_s + read_s) + 2.0;
 }

@@ -324,16 +324,22 @@ void ExportPanel::SetRunning(bool running, const QString& what) {
   }
 }
 
-bool ExportPanel::ExportTrajectories() {
-  auto refuse = [this](const QString& why) {
-    result_->setText(QStringLiteral("⚠ ") + why);
-    Q_EMIT exportFinished(why);
-    return false;
-  };
-  if (runner_->running()) return refuse(tr("an export is running"));
-  if (!presenter_->IsOpen()) return refuse(tr("no session is open"));
+QString ExportPanel::WhyNotReady() const {
+  if (runner_->running()) return tr("an export is running");
+  if (!presenter_->IsOpen()) return tr("no session is open");
   if (presenter_->job_state() != SessionPresenter::JobState::kIdle)
-    return refuse(tr("a re-track is running: export when it has finished"));
+    return tr("a re-track is running: export when it has finished");
+  return {};
+}
+
+bool ExportPanel::Refuse(const QString& why) {
+  result_->setText(QStringLiteral("⚠ ") + why);
+  Q_EMIT exportFinished(why);
+  return false;
+}
+
+bool ExportPanel::ExportTrajectories() {
+  if (const QString why = WhyNotReady(); !why.isEmpty()) return Refuse(why);
   ReconstructJobOptions o;
   o.session = presenter_->session()->dir();
   o.out = S(traj_out_->text().trimmed());
@@ -342,7 +348,7 @@ bool ExportPanel::ExportTrajectories() {
   o.smooth_hz = smooth_hz_->value();
   o.fill_gaps_max_frames = fill_gaps_->value();
   std::string why;
-  if (!o.Check(&why)) return refuse(Q(why));
+  if (!o.Check(&why)) return Refuse(Q(why));
   presenter_->session()->Flush();  // the job reads the session from disk
   auto outcome = std::make_shared<std::string>();
   forms_->outcome = outcome;
@@ -362,15 +368,7 @@ bool ExportPanel::ExportTrajectories() {
 }
 
 bool ExportPanel::ExportSequences() {
-  auto refuse = [this](const QString& why) {
-    result_->setText(QStringLiteral("⚠ ") + why);
-    Q_EMIT exportFinished(why);
-    return false;
-  };
-  if (runner_->running()) return refuse(tr("an export is running"));
-  if (!presenter_->IsOpen()) return refuse(tr("no session is open"));
-  if (presenter_->job_state() != SessionPresenter::JobState::kIdle)
-    return refuse(tr("a re-track is running: export when it has finished"));
+  if (const QString why = WhyNotReady(); !why.isEmpty()) return Refuse(why);
   RatioSessionJobOptions o;
   o.session = presenter_->session()->dir();
   o.out = S(seq_out_->text().trimmed());
@@ -382,15 +380,15 @@ bool ExportPanel::ExportSequences() {
   o.plain = plain_->isChecked();
   o.use_interpolated = interpolated_->isChecked();
   const std::string form_error = forms_->details.Apply(&o.job);
-  if (!form_error.empty()) return refuse(Q(form_error));
+  if (!form_error.empty()) return Refuse(Q(form_error));
   try {
     for (const QString& s : SettingLines(settings_))
       DetailSettings().SetFromText(&o.job, S(s), "settings");
   } catch (const std::exception& e) {
-    return refuse(Q(e.what()));
+    return Refuse(Q(e.what()));
   }
   std::string why;
-  if (!o.Check(&why)) return refuse(Q(why));
+  if (!o.Check(&why)) return Refuse(Q(why));
   presenter_->session()->Flush();
   auto outcome = std::make_shared<std::string>();
   forms_->outcome = outcome;

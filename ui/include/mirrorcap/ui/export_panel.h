@@ -54,6 +54,8 @@ class ExportPanel : public QWidget {
   void FormatChanged();
   void Finished(const QString& error, bool cancelled);
   void SetRunning(bool running, const QString& what);
+  QString WhyNotReady() const;      // empty when an export may start
+  bool Refuse(const QString& why);  // says why in the panel and the signal; false
   QWidget* BuildTrajectories();
   QWidget* BuildSequences();
 
