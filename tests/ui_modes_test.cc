@@ -63,14 +63,9 @@ class Modes : public ::testing::Test {
     const std::string name = ::testing::UnitTest::GetInstance()->current_test_info()->name();
     dir_ = ui_test::FreshSession("modes_" + name);
     scratch_ = dir_.parent_path();
-    window_ = std::make_unique<MainWindow>();
-    window_->resize(1600, 960);
-    window_->show();
-    ASSERT_TRUE(QTest::qWaitForWindowExposed(window_.get()));
-    window_->activateWindow();
-    ASSERT_TRUE(window_->OpenSession(QString::fromStdString(dir_.string()), true));
+    ui_test::ShowWindowOnSession(&window_, dir_);
+    if (HasFatalFailure()) return;
     p_ = window_->presenter();
-    QApplication::processEvents();
   }
   void TearDown() override { window_.reset(); }
 

@@ -3,12 +3,14 @@
 // tracked once per program into build/test_tmp (then copied per test).
 
 #include <filesystem>
+#include <memory>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include <QApplication>
 #include <QStandardPaths>
+#include <QTest>
 
 #include "mirrorcap/ui/main_window.h"
 #include "test_util.h"
@@ -48,6 +50,19 @@ inline std::filesystem::path FreshSession(const std::string& name) {
   const std::filesystem::path dir = test_util::ScratchDir("ui_" + name) / "take01";
   std::filesystem::copy(FixtureSession(), dir, std::filesystem::copy_options::recursive);
   return dir;
+}
+
+// A main window at a fixed size, shown, active and with the session `dir` open in journal
+// mode: the set-up every GUI test starts from.
+inline void ShowWindowOnSession(std::unique_ptr<ui::MainWindow>* window,
+                                const std::filesystem::path& dir) {
+  *window = std::make_unique<ui::MainWindow>();
+  (*window)->resize(1600, 960);
+  (*window)->show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(window->get()));
+  (*window)->activateWindow();
+  ASSERT_TRUE((*window)->OpenSession(QString::fromStdString(dir.string()), true));
+  QApplication::processEvents();
 }
 
 }  // namespace mirrorcap::ui_test
