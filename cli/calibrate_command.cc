@@ -3,6 +3,7 @@
 
 #include <cstdio>
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -32,8 +33,11 @@ void PrintCalibration(const CalibrateJobOptions& o, const CalibrateJobSummary& s
   std::printf("RMS all %.3f px; frames used %d, dropped %zu", result.rms_px.at("all"),
               result.frames_used, dropped.size());
   for (size_t i = 0; i < dropped.size(); ++i) std::printf("%s%d", i ? "," : " (", dropped[i]);
-  std::printf("%s; frames without a board %zu of %d\n", dropped.empty() ? "" : ")",
+  std::printf("%s; frames without a board %zu of %d", dropped.empty() ? "" : ")",
               result.frames_without_board.size(), sum.frames_read);
+  const std::set<int> excluded(o.exclude_frames.begin(), o.exclude_frames.end());
+  if (!excluded.empty()) std::printf("; frames excluded %zu", excluded.size());
+  std::printf("\n");
   std::printf("wrote %s\n", o.out.string().c_str());
 }
 
@@ -52,6 +56,9 @@ void AddCalibrateCommand(CLI::App& app, Runner& run) {
   cmd->add_flag("--fix-distortion", o->fix_distortion, "Keep the distortion terms fixed (at --intrinsics or zero)");
   cmd->add_flag("--fix-k3", o->fix_k3, "Keep k3 fixed");
   cmd->add_option("--plot", o->plot, "Write a picture of the residuals per view and frame (PNG)");
+  cmd->add_option("--exclude-frames", o->exclude_frames,
+                  "Frames (0-based, comma-separated) to leave out of the calibration")
+      ->delimiter(',');
   cmd->callback([o, &run] {
     run = [o] {
       JobContext ctx;

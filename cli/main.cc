@@ -48,8 +48,10 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);  // prints help/version (0) or the usage error
-    return code == 0 ? 0 : 2;
+    if (e.get_exit_code() == 0) return app.exit(e);  // --help, --version
+    // A usage error is bad input like any other: one line naming the option, exit 2.
+    std::fprintf(stderr, "mirrorcap: error: %s (see --help)\n", OneLine(e.what()).c_str());
+    return 2;
   }
   spdlog::set_level(verbose ? spdlog::level::debug : spdlog::level::warn);
   try {

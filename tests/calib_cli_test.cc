@@ -5,6 +5,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -57,6 +58,27 @@ TEST(CalibrateCli, WritesARigFromTheFixtureTake) {
   fs::remove_all(Scratch());
 }
 
+// The operator's "drop this frame": the excluded frames take no part, and rig.json says which.
+TEST(CalibrateCli, ExcludedFramesTakeNoPartAndAreRecorded) {
+  const fs::path all = Scratch() / "rig_all.json", some = Scratch() / "rig_some.json";
+  const std::string args = "calibrate --input " + kCalib.string() + " --layout " +
+                           (kCalib / "layout.json").string() + " --target chessboard:9x6:15";
+  ASSERT_EQ(RunCli(args + " --out " + all.string()).code, 0);
+  const Result r = RunCli(args + " --exclude-frames 7,3,7 --out " + some.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("frames excluded 2"), std::string::npos) << r.out;
+  std::ifstream fa(all), fs_(some);
+  const nlohmann::json ja = nlohmann::json::parse(fa), js = nlohmann::json::parse(fs_);
+  EXPECT_EQ(js["frames_used"].get<int>(), ja["frames_used"].get<int>() - 2);
+  EXPECT_EQ(js["settings"]["exclude_frames"], nlohmann::json::array({3, 7}));
+  EXPECT_EQ(ja["settings"]["exclude_frames"], nlohmann::json::array());
+  // A different set of frames gives a (slightly) different camera, still near the truth.
+  EXPECT_NE(js["camera"]["fx"].get<double>(), ja["camera"]["fx"].get<double>());
+  const mirrorcap::Rig truth = mirrorcap::LoadRig(kCalib / "rig_truth.json");
+  EXPECT_LT(std::abs(js["camera"]["fx"].get<double>() - truth.camera.fx) / truth.camera.fx, 0.005);
+  fs::remove_all(Scratch());
+}
+
 TEST(CalibrateCli, BadInputExitsTwoWithOneLineAndNoRig) {
   const fs::path out = Scratch() / "rig.json";
   const std::string layout = " --layout " + (kCalib / "layout.json").string();
@@ -70,6 +92,8 @@ TEST(CalibrateCli, BadInputExitsTwoWithOneLineAndNoRig) {
       {"--input " + kCalib.string() + " --layout " + (kCalib / "missing.json").string() + " --out " + out.string(), "missing.json"},
       {"--input " + kCalib.string() + layout + " --fix-intrinsics --out " + out.string(), "--fix-intrinsics"},
       {"--input " + kCalib.string() + layout + " --intrinsics " + (kCalib / "layout.json").string() + " --out " + out.string(), "camera"},
+      {"--input " + kCalib.string() + layout + " --target chessboard:9x6:15 --exclude-frames 2,12 --out " + out.string(), "--exclude-frames: frame 12 is not in"},
+      {"--input " + kCalib.string() + layout + " --target chessboard:9x6:15 --exclude-frames 2,x --out " + out.string(), "--exclude-frames"},
   };
   for (const Case& c : cases) {
     const Result r = RunCli("calibrate " + c.args);

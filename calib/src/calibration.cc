@@ -104,6 +104,12 @@ CameraIntrinsics InitialIntrinsics(const std::vector<std::pair<const TargetDetec
   return c;
 }
 
+// The rotation of an angle-axis vector (the adjustment's pose parametrisation).
+Eigen::Matrix3d RotationFromAngleAxis(const Eigen::Vector3d& r) {
+  return r.norm() > 0 ? Eigen::AngleAxisd(r.norm(), r.normalized()).toRotationMatrix()
+                      : Eigen::Matrix3d::Identity();
+}
+
 struct ViewObservationSet {
   int view;
   const TargetDetection* det;
@@ -414,9 +420,7 @@ void RigCalibration::KeepSolution() {
   for (size_t mi = 0; mi < models.size(); ++mi) {
     if (pose_of_model[mi] < 0) continue;
     const auto& p = problem.poses[pose_of_model[mi]];
-    const Eigen::Vector3d r(p[0], p[1], p[2]);
-    models[mi].pose.R = r.norm() > 0 ? Eigen::AngleAxisd(r.norm(), r.normalized()).toRotationMatrix()
-                                     : Eigen::Matrix3d::Identity();
+    models[mi].pose.R = RotationFromAngleAxis({p[0], p[1], p[2]});
     models[mi].pose.t = {p[3], p[4], p[5]};
   }
 }
@@ -543,6 +547,12 @@ void RigCalibration::Results() {
       }
     }
     result.frames.push_back(report);
+    const int pose = pose_of_model[&m - models.data()];
+    if (pose >= 0) {
+      const auto& q = problem.poses[pose];
+      result.board_poses.push_back(
+          {m.frame, RotationFromAngleAxis({q[0], q[1], q[2]}), {q[3], q[4], q[5]}});
+    }
   }
   if (ba.has_stddev) {
     static const char* kNames[9] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};

@@ -1,5 +1,7 @@
 #include "mirrorcap/jobs/calibrate_job.h"
 
+#include <set>
+
 #include <nlohmann/json.hpp>
 
 #include "mirrorcap/calib/rig.h"
@@ -18,6 +20,8 @@ bool CalibrateJobOptions::Check(std::string* why) const {
   if (input.empty()) return FailCheck(why, "--input: empty");
   if (out.empty()) return FailCheck(why, "--out: empty");
   if (fix_intrinsics && intrinsics.empty()) return FailCheck(why, "--fix-intrinsics: needs --intrinsics");
+  for (int f : exclude_frames)
+    if (f < 0) return FailCheck(why, "--exclude-frames: frame " + std::to_string(f) + " is negative");
   return true;
 }
 
@@ -62,15 +66,26 @@ CalibrateJobSummary RunCalibrateJob(const CalibrateJobOptions& o, JobContext& ct
     ctx.Advance(done, total);
   };
   CalibrateJobSummary sum;
-  const auto detections =
-      DetectTargets(*source, layout, options.target, options.num_threads, progress);
-  sum.frames_read = static_cast<int>(detections.size());
+  const int frame_count = source->FrameCount();
+  for (int f : o.exclude_frames)
+    Require(f < frame_count, "--exclude-frames",
+            "frame " + std::to_string(f) + " is not in " + source->Describe() + ": its frames are 0.." +
+                std::to_string(frame_count - 1));
+  sum.detections = DetectTargets(*source, layout, options.target, options.num_threads, progress);
+  sum.frames_read = static_cast<int>(sum.detections.size());
   if (ctx.cancelled()) {
     sum.termination = JobTermination::kCancelled;
     sum.message = "cancelled after the board detection; nothing written";
     return sum;
   }
-  sum.result = CalibrateRig(detections, layout, options, progress);
+  const std::set<int> excluded(o.exclude_frames.begin(), o.exclude_frames.end());
+  std::vector<FrameDetections> kept;
+  for (const FrameDetections& d : sum.detections)
+    if (!excluded.count(d.frame)) kept.push_back(d);
+  if (!excluded.empty())
+    ctx.Info("frames excluded: " + std::to_string(excluded.size()) + " of " +
+             std::to_string(frame_count));
+  sum.result = CalibrateRig(kept, layout, options, progress);
   if (ctx.cancelled()) {
     sum.termination = JobTermination::kCancelled;
     sum.message = "cancelled; nothing written";
@@ -86,7 +101,8 @@ CalibrateJobSummary RunCalibrateJob(const CalibrateJobOptions& o, JobContext& ct
                                                          : nlohmann::json(o.intrinsics.string())},
                      {"fix_intrinsics", o.fix_intrinsics},
                      {"fix_distortion", o.fix_distortion},
-                     {"fix_k3", o.fix_k3}};
+                     {"fix_k3", o.fix_k3},
+                     {"exclude_frames", std::vector<int>(excluded.begin(), excluded.end())}};
   WriteJsonAtomic(o.out, rig);
   ctx.Advance(1);
   sum.message = sum.result.termination;

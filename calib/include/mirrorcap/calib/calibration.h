@@ -72,6 +72,10 @@ struct CalibrationResult {
   // For plots: per used observation, the view, frame and residual (observed - projected).
   struct Residual { int frame; int view; double du_px, dv_px; };
   std::vector<Residual> residuals;
+  // For drawing the rig: the board's pose in each frame of the final adjustment (board to
+  // real camera, mm; the corners are the target's CornerPosition).
+  struct BoardPose { int frame; Eigen::Matrix3d R; Eigen::Vector3d t_mm; };
+  std::vector<BoardPose> board_poses;
 
   // rig.json contents (the contract fields plus rms_px, frames_used, stddev, and extras).
   nlohmann::json ToJson() const;

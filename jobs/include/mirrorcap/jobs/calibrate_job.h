@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "mirrorcap/calib/calibration.h"
 #include "mirrorcap/jobs/job.h"
@@ -20,12 +21,17 @@ struct CalibrateJobOptions {
   bool fix_distortion = false;       // keep the distortion terms fixed
   bool fix_k3 = false;               // keep k3 fixed
   std::filesystem::path plot;        // residual plot PNG; empty: none
+  // Frames (0-based indices of the input) left out by the operator: their boards are
+  // detected (and reported) but take no part in the calibration.
+  std::vector<int> exclude_frames;
   bool Check(std::string* why) const;
 };
 
 struct CalibrateJobSummary : JobResult {
   CalibrationResult result;
   int frames_read = 0;
+  // Every frame's board detections, the excluded frames' included (for drawing the corners).
+  std::vector<FrameDetections> detections;
 };
 
 // Stages: the detection and calibration stages CalibrateRig reports ("detect", ...), then
