@@ -1,0 +1,361 @@
+// Capture mode (docs/gui.md) driven through its widgets on Qt's offscreen platform, against
+// the emulated V4L2 camera (tests/fake_v4l2, loaded with LD_PRELOAD: main() re-executes the
+// program with it, as live_test does). Preview frames are the fixture's frames; the lock holds
+// the camera's values; a ~5 s take holds fps x 5 frames and replays; a camera that vanishes
+// mid-take gives the banner, a finalised take that replays, and takeRecorded.
+
+#include <dlfcn.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <QCheckBox>
+#include <QComboBox>
+#include <QDoubleSpinBox>
+#include <QLineEdit>
+#include <QPushButton>
+#include <QSignalSpy>
+#include <QTest>
+
+#include "live_test_util.h"
+#include "mirrorcap/capture/frame_source.h"
+#include "mirrorcap/ui/capture_panel.h"
+#include "ui_test_util.h"
+
+namespace fs = std::filesystem;
+using namespace mirrorcap;
+using namespace mirrorcap::ui;
+
+namespace {
+
+const std::string kFaceTake = std::string(MIRRORCAP_SOURCE_DIR) + "/fixtures/data/face";
+
+template <typename T>
+T* Child(QWidget* parent, const char* name) {
+  T* w = parent->findChild<T*>(name);
+  EXPECT_NE(w, nullptr) << name;
+  return w;
+}
+
+class Capture : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ui_test::App();
+    ASSERT_TRUE(live_test::EmulationLoaded());
+  }
+  // A panel on the emulated camera, with the device list read after `env` is in place.
+  void MakePanel() {
+    panel_ = std::make_unique<CapturePanel>();
+    panel_->resize(1400, 860);
+    panel_->show();
+    ASSERT_TRUE(QTest::qWaitForWindowExposed(panel_.get()));
+    panel_->RefreshDevices();
+    auto* device = Child<QComboBox>(panel_.get(), "capture_device");
+    const int i = device->findData(QString(live_test::kFakeDevice));
+    ASSERT_GE(i, 0) << "the emulated camera is not in the device list";
+    device->setCurrentIndex(i);
+  }
+  void Choose(const char* box_name, const QString& text_start) {
+    auto* box = Child<QComboBox>(panel_.get(), box_name);
+    for (int i = 0; i < box->count(); ++i)
+      if (box->itemText(i).startsWith(text_start)) {
+        box->setCurrentIndex(i);
+        return;
+      }
+    ADD_FAILURE() << box_name << ": no item starting with " << text_start.toStdString();
+  }
+  void SetText(const char* name, const QString& text) {
+    auto* edit = Child<QLineEdit>(panel_.get(), name);
+    edit->setText(text);
+    Q_EMIT edit->editingFinished();
+  }
+  void Click(const char* name) {
+    QTest::mouseClick(Child<QPushButton>(panel_.get(), name), Qt::LeftButton);
+  }
+  void Screenshot(const std::string& name) {
+    const char* dir = std::getenv("MIRRORCAP_SCREENSHOT_DIR");
+    if (dir) panel_->grab().save(QString::fromStdString(std::string(dir) + "/" + name + ".png"));
+  }
+  std::unique_ptr<CapturePanel> panel_;
+};
+
+// The mean absolute difference of the preview image to the nearest fixture frame.
+double NearestFixtureFrameDiff(const QImage& image) {
+  const QImage rgb = image.convertToFormat(QImage::Format_RGB888);
+  cv::Mat shown(rgb.height(), rgb.width(), CV_8UC3, const_cast<uchar*>(rgb.bits()), rgb.bytesPerLine());
+  cv::Mat bgr;
+  cv::cvtColor(shown, bgr, cv::COLOR_RGB2BGR);
+  double best = 1e9;
+  for (const auto& e : fs::directory_iterator(kFaceTake)) {
+    if (e.path().filename().string().rfind("frame_", 0) != 0) continue;
+    const cv::Mat frame = cv::imread(e.path().string());
+    if (frame.size() != bgr.size()) continue;
+    cv::Mat diff;
+    cv::absdiff(frame, bgr, diff);
+    const cv::Scalar m = cv::mean(diff);
+    best = std::min(best, (m[0] + m[1] + m[2]) / 3);
+  }
+  return best;
+}
+
+}  // namespace
+
+// The device picker lists the emulated camera with the formats, sizes and rates it offers.
+TEST_F(Capture, DevicePickerFromTheEnumeration) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG,YUYV"}, {"FAKE_V4L2_SIZES", "640x360,1280x720"},
+                          {"FAKE_V4L2_FPS", "30,15"}});
+  MakePanel();
+  auto* format = Child<QComboBox>(panel_.get(), "capture_format");
+  auto* size = Child<QComboBox>(panel_.get(), "capture_size");
+  auto* fps = Child<QComboBox>(panel_.get(), "capture_fps");
+  ASSERT_EQ(format->count(), 2);
+  EXPECT_TRUE(format->itemText(0).startsWith("MJPG")) << format->itemText(0).toStdString();
+  EXPECT_TRUE(format->itemText(1).startsWith("YUYV")) << format->itemText(1).toStdString();
+  ASSERT_EQ(size->count(), 2);
+  EXPECT_EQ(size->itemText(0), "640x360");
+  EXPECT_EQ(size->currentText(), "1280x720");  // the largest by default
+  ASSERT_EQ(fps->count(), 2);
+  EXPECT_EQ(fps->itemText(0), "30 fps");
+  EXPECT_EQ(fps->itemText(1), "15 fps");
+  EXPECT_TRUE(panel_->status_text().contains("camera(s) found")) << panel_->status_text().toStdString();
+}
+
+// The preview shows the camera's frames (the fixture take the emulation plays), with the
+// layout's polygons and the detector's markers per view.
+TEST_F(Capture, PreviewShowsFramesWithLayoutAndMarkers) {
+  // No automatic exposure: it would scale the luma of the fixture's frames.
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "YUYV"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", kFaceTake},
+                          {"FAKE_V4L2_NO_AUTO", "1"}});
+  MakePanel();
+  SetText("capture_layout", QString::fromStdString(kFaceTake + "/layout.json"));
+  Child<QCheckBox>(panel_.get(), "capture_detect")->setChecked(true);
+  SetText("capture_marker_color", "green");
+  Click("capture_preview");
+  ASSERT_TRUE(panel_->previewing()) << panel_->status_text().toStdString();
+  EXPECT_TRUE(QTest::qWaitFor([&] { return panel_->preview_frames() >= 30; }, 10000))
+      << panel_->preview_frames() << " frames; " << panel_->stream_text().toStdString();
+  const QImage image = panel_->preview_image();
+  ASSERT_EQ(image.size(), QSize(640, 360));
+  // YUYV halves the chroma: a few grey levels of difference on average, not a pattern.
+  const double diff = NearestFixtureFrameDiff(image);
+  EXPECT_LT(diff, 6.0) << "the preview is not a frame of the fixture take";
+  EXPECT_TRUE(panel_->stream_text().startsWith("YUYV 640x360")) << panel_->stream_text().toStdString();
+  EXPECT_TRUE(panel_->stream_text().contains("skipped (display only)"));
+
+  // Detection on the live frames: every view of the 60-marker face finds most of its dots.
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->detection_counts().size() == 3; }, 10000))
+      << panel_->detection_text().toStdString();
+  const std::vector<int> counts = panel_->detection_counts();
+  EXPECT_GE(counts[0], 40) << panel_->detection_text().toStdString();  // front
+  EXPECT_GE(counts[1], 15) << panel_->detection_text().toStdString();  // left mirror
+  EXPECT_GE(counts[2], 15) << panel_->detection_text().toStdString();  // right mirror
+  for (int c : counts) EXPECT_LE(c, 60);
+  EXPECT_TRUE(panel_->detection_text().contains(QString("front %1").arg(counts[0])))
+      << panel_->detection_text().toStdString();
+  QTest::qWait(200);
+  Screenshot("capture_preview");
+  panel_->StopPreview();
+  EXPECT_FALSE(panel_->previewing());
+}
+
+// The lock switches the emulated camera's automatic modes off and holds their values, in the
+// preview and in the take's metadata.
+TEST_F(Capture, LockHoldsExposureGainAndWhiteBalance) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}});
+  MakePanel();
+  Click("capture_preview");
+  ASSERT_TRUE(panel_->previewing()) << panel_->status_text().toStdString();
+  EXPECT_TRUE(panel_->lock_text().startsWith("not locked")) << panel_->lock_text().toStdString();
+  Child<QCheckBox>(panel_.get(), "capture_lock")->setChecked(true);  // restarts the preview
+  ASSERT_TRUE(panel_->previewing()) << panel_->status_text().toStdString();
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->lock_text().startsWith("locked:"); }, 10000))
+      << panel_->lock_text().toStdString();
+  const QString lock = panel_->lock_text();
+  // The emulation's automatic modes off (V4L2 values: manual exposure 1, booleans 0) and the
+  // values they had, held.
+  for (const char* held : {"auto_exposure=1", "exposure_time_absolute=", "gain_automatic=0", "gain=",
+                           "white_balance_automatic=0", "white_balance_temperature="})
+    EXPECT_TRUE(lock.contains(held)) << held << " not in: " << lock.toStdString();
+
+  const fs::path out = live_test::TempDir("ui_capture_lock") / "locked.mkv";
+  SetText("capture_out", QString::fromStdString(out.string()));
+  Child<QDoubleSpinBox>(panel_.get(), "capture_seconds")->setValue(1.0);
+  QSignalSpy taken(panel_.get(), &CapturePanel::takeRecorded);
+  Click("capture_record");
+  ASSERT_TRUE(panel_->recording()) << panel_->status_text().toStdString();
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->recording(); }, 20000));
+  ASSERT_EQ(taken.count(), 1) << panel_->status_text().toStdString();
+  const nlohmann::json meta = nlohmann::json::parse(test_util::ReadFile(out.parent_path() / "locked.json"));
+  EXPECT_TRUE(meta.at("lock").at("requested").get<bool>());
+  EXPECT_TRUE(meta.at("lock").at("ok").get<bool>()) << meta.at("lock").dump();
+  EXPECT_TRUE(panel_->recording_text().contains("exposure lock: held")) << panel_->recording_text().toStdString();
+  // The preview comes back after the take.
+  EXPECT_TRUE(panel_->previewing());
+}
+
+// A five-second take through the record job: frames written while it runs, fps x 5 frames
+// in the file, which replays; takeRecorded and captureEnded("") once.
+TEST_F(Capture, RecordFiveSeconds) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", kFaceTake}});
+  MakePanel();
+  const fs::path out = live_test::TempDir("ui_capture_5s") / "take.mkv";
+  SetText("capture_out", QString::fromStdString(out.string()));
+  Child<QDoubleSpinBox>(panel_.get(), "capture_seconds")->setValue(5.0);
+  Click("capture_preview");
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->preview_frames() > 5; }, 10000));
+  QSignalSpy taken(panel_.get(), &CapturePanel::takeRecorded);
+  QSignalSpy ended(panel_.get(), &CapturePanel::captureEnded);
+  Click("capture_record");
+  ASSERT_TRUE(panel_->recording()) << panel_->status_text().toStdString();
+  EXPECT_FALSE(panel_->previewing());  // the record job holds the camera
+  EXPECT_FALSE(Child<QPushButton>(panel_.get(), "capture_record")->isEnabled());
+  EXPECT_TRUE(Child<QPushButton>(panel_.get(), "capture_stop")->isEnabled());
+  // Halfway: counters running, free disk shown.
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->recorded_frames() >= 45; }, 10000))
+      << panel_->recording_text().toStdString();
+  EXPECT_TRUE(panel_->recording()) << "a 5 s take ended before 1.5 s of frames";
+  const QString live = panel_->recording_text();
+  EXPECT_TRUE(live.startsWith("recording 0:0")) << live.toStdString();
+  EXPECT_TRUE(live.contains(" of 5 s")) << live.toStdString();
+  EXPECT_TRUE(live.contains("frames written")) << live.toStdString();
+  EXPECT_TRUE(live.contains("0 by the camera, 0 by the recording queue")) << live.toStdString();
+  EXPECT_TRUE(panel_->disk_text().startsWith("free disk at " + QString::fromStdString(out.parent_path().string()) + ": "))
+      << panel_->disk_text().toStdString();
+  Screenshot("capture_recording");
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->recording(); }, 20000));
+
+  ASSERT_EQ(taken.count(), 1) << panel_->status_text().toStdString();
+  EXPECT_EQ(taken.at(0).at(0).toString(), QString::fromStdString(out.string()));
+  ASSERT_EQ(ended.count(), 1);
+  EXPECT_EQ(ended.at(0).at(0).toString(), QString());
+  EXPECT_TRUE(panel_->banner_text().isEmpty()) << panel_->banner_text().toStdString();
+  const nlohmann::json meta = nlohmann::json::parse(test_util::ReadFile(out.parent_path() / "take.json"));
+  const int frames = meta.at("frames").get<int>();
+  EXPECT_NEAR(frames, 150, 2) << "30 fps x 5 s";
+  EXPECT_EQ(meta.at("end_reason"), "duration_limit");
+  EXPECT_TRUE(meta.at("complete").get<bool>());
+  EXPECT_EQ(panel_->status_text(), QString("take written: %1, %2 frames, complete")
+                                       .arg(QString::fromStdString(out.string()))
+                                       .arg(frames));
+  EXPECT_EQ(panel_->recorded_frames(), frames);
+  auto replay = OpenReplay(out);
+  EXPECT_EQ(replay->FrameCount(), frames);
+  EXPECT_EQ(replay->FrameSize(), cv::Size(640, 360));
+  EXPECT_FALSE(replay->Read(frames - 1).image.empty());
+  // The next take gets a fresh name (takes are never overwritten); the preview is back.
+  EXPECT_EQ(Child<QLineEdit>(panel_.get(), "capture_out")->text(),
+            QString::fromStdString((out.parent_path() / "take_2.mkv").string()));
+  EXPECT_TRUE(panel_->previewing());
+}
+
+// The camera vanishes mid-take: the banner says so with the path and the frames kept, the
+// take is finalised and replays, and it is still handed on with takeRecorded.
+TEST_F(Capture, UnplugMidTakeFinalisesAndSaysSo) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "YUYV"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_VANISH_AFTER", "60"}});
+  MakePanel();
+  const fs::path out = live_test::TempDir("ui_capture_unplug") / "take.mkv";
+  SetText("capture_out", QString::fromStdString(out.string()));
+  QSignalSpy taken(panel_.get(), &CapturePanel::takeRecorded);
+  QSignalSpy ended(panel_.get(), &CapturePanel::captureEnded);
+  Click("capture_record");  // open-ended: only the unplug ends it
+  ASSERT_TRUE(panel_->recording()) << panel_->status_text().toStdString();
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->recording(); }, 20000));
+  const nlohmann::json meta = nlohmann::json::parse(test_util::ReadFile(out.parent_path() / "take.json"));
+  EXPECT_EQ(meta.at("end_reason"), "device_lost");
+  EXPECT_FALSE(meta.at("complete").get<bool>());
+  const int frames = meta.at("frames").get<int>();
+  EXPECT_GE(frames, 55);
+  EXPECT_LE(frames, 60);
+  const QString banner = QString("camera disconnected (%1) — the take was finalised: %2, %3 frames")
+                             .arg(live_test::kFakeDevice, QString::fromStdString(out.string()))
+                             .arg(frames);
+  EXPECT_EQ(panel_->banner_text(), banner);
+  ASSERT_EQ(taken.count(), 1);
+  EXPECT_EQ(taken.at(0).at(0).toString(), QString::fromStdString(out.string()));
+  ASSERT_EQ(ended.count(), 1);
+  EXPECT_EQ(ended.at(0).at(0).toString(), banner);
+  auto replay = OpenReplay(out);
+  EXPECT_EQ(replay->FrameCount(), frames);
+  EXPECT_FALSE(replay->Read(frames - 1).image.empty());
+  EXPECT_FALSE(panel_->previewing());  // no camera to go back to
+  Screenshot("capture_unplugged");
+}
+
+// Stop ends an open-ended take normally; an output that exists is refused with its path.
+TEST_F(Capture, StopEndsATakeAndExistingOutputIsRefused) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}});
+  MakePanel();
+  const fs::path out = live_test::TempDir("ui_capture_stop") / "take.mkv";
+  SetText("capture_out", QString::fromStdString(out.string()));
+  QSignalSpy taken(panel_.get(), &CapturePanel::takeRecorded);
+  QSignalSpy ended(panel_.get(), &CapturePanel::captureEnded);
+  Click("capture_record");
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->recorded_frames() >= 20; }, 10000))
+      << panel_->recording_text().toStdString();
+  Click("capture_stop");
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->recording(); }, 10000));
+  ASSERT_EQ(taken.count(), 1);
+  const nlohmann::json meta = nlohmann::json::parse(test_util::ReadFile(out.parent_path() / "take.json"));
+  EXPECT_EQ(meta.at("end_reason"), "stop_requested");
+  EXPECT_TRUE(meta.at("complete").get<bool>());
+  EXPECT_GE(meta.at("frames").get<int>(), 20);
+  EXPECT_EQ(OpenReplay(out)->FrameCount(), meta.at("frames").get<int>());
+
+  // The same name again: the job refuses it, naming the file, and nothing is handed on.
+  SetText("capture_out", QString::fromStdString(out.string()));
+  Click("capture_record");
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->recording(); }, 10000));
+  EXPECT_EQ(taken.count(), 1);
+  ASSERT_EQ(ended.count(), 2);
+  const QString error = ended.at(1).at(0).toString();
+  EXPECT_TRUE(error.contains(QString::fromStdString(out.string()))) << error.toStdString();
+  EXPECT_EQ(panel_->status_text(), error);
+}
+
+// A device that cannot be opened: one line naming it; nothing starts.
+TEST_F(Capture, PreviewOfAVanishedDeviceNamesIt) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_VANISH_AFTER", "0"}});
+  MakePanel();
+  Click("capture_preview");
+  if (panel_->previewing()) {  // the node opened; the stream ends at once
+    ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->previewing(); }, 10000));
+    EXPECT_TRUE(panel_->banner_text().startsWith(QString("camera disconnected (%1)").arg(live_test::kFakeDevice)))
+        << panel_->banner_text().toStdString() << " / " << panel_->status_text().toStdString();
+  } else {
+    EXPECT_TRUE(panel_->status_text().contains(live_test::kFakeDevice)) << panel_->status_text().toStdString();
+  }
+}
+
+int main(int argc, char** argv) {
+  // The emulated camera must be in the process before anything opens a device.
+  if (!dlsym(RTLD_DEFAULT, "mirrorcap_fake_v4l2_loaded") && !std::getenv("MIRRORCAP_LIVE_REEXEC")) {
+    std::string preload = MIRRORCAP_FAKE_V4L2_LIB;
+    if (const char* old = std::getenv("LD_PRELOAD")) preload += std::string(":") + old;
+    setenv("LD_PRELOAD", preload.c_str(), 1);
+    setenv("MIRRORCAP_LIVE_REEXEC", "1", 1);
+    execv("/proc/self/exe", argv);
+    std::perror("ui_capture_test: cannot re-execute with the V4L2 emulation");
+    return 1;
+  }
+  // The emulated device is not a /dev/video* node: the enumeration probes it by name.
+  setenv("MIRRORCAP_V4L2_DEVICES", live_test::kFakeDevice, 1);
+  ::testing::InitGoogleTest(&argc, argv);
+  return RUN_ALL_TESTS();
+}
