@@ -85,7 +85,9 @@ class Capture : public ::testing::Test {
   }
   void Screenshot(const std::string& name) {
     const char* dir = std::getenv("MIRRORCAP_SCREENSHOT_DIR");
-    if (dir) panel_->grab().save(QString::fromStdString(std::string(dir) + "/" + name + ".png"));
+    if (!dir) return;
+    QTest::qWait(100);  // pending layout requests (a result line that grew) first
+    panel_->grab().save(QString::fromStdString(std::string(dir) + "/" + name + ".png"));
   }
   std::unique_ptr<CapturePanel> panel_;
 };
@@ -150,7 +152,8 @@ TEST_F(Capture, PreviewShowsFramesWithLayoutAndMarkers) {
   ASSERT_EQ(image.size(), QSize(640, 360));
   // YUYV halves the chroma: a few grey levels of difference on average, not a pattern.
   const double diff = NearestFixtureFrameDiff(image);
-  EXPECT_LT(diff, 6.0) << "the preview is not a frame of the fixture take";
+  EXPECT_LT(diff, 4.0) << "the preview is not a frame of the fixture take";
+  std::printf("preview vs nearest fixture frame: mean abs difference %.2f\n", diff);
   EXPECT_TRUE(panel_->stream_text().startsWith("YUYV 640x360")) << panel_->stream_text().toStdString();
   EXPECT_TRUE(panel_->stream_text().contains("skipped (display only)"));
 
@@ -158,9 +161,10 @@ TEST_F(Capture, PreviewShowsFramesWithLayoutAndMarkers) {
   ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->detection_counts().size() == 3; }, 10000))
       << panel_->detection_text().toStdString();
   const std::vector<int> counts = panel_->detection_counts();
-  EXPECT_GE(counts[0], 40) << panel_->detection_text().toStdString();  // front
-  EXPECT_GE(counts[1], 15) << panel_->detection_text().toStdString();  // left mirror
-  EXPECT_GE(counts[2], 15) << panel_->detection_text().toStdString();  // right mirror
+  // Measured: front 60, left 28, right 33 (a mirror sees about half the face).
+  EXPECT_GE(counts[0], 54) << panel_->detection_text().toStdString();  // front
+  EXPECT_GE(counts[1], 20) << panel_->detection_text().toStdString();  // left mirror
+  EXPECT_GE(counts[2], 20) << panel_->detection_text().toStdString();  // right mirror
   for (int c : counts) EXPECT_LE(c, 60);
   EXPECT_TRUE(panel_->detection_text().contains(QString("front %1").arg(counts[0])))
       << panel_->detection_text().toStdString();
@@ -328,19 +332,39 @@ TEST_F(Capture, StopEndsATakeAndExistingOutputIsRefused) {
   EXPECT_EQ(panel_->status_text(), error);
 }
 
-// A device that cannot be opened: one line naming it; nothing starts.
-TEST_F(Capture, PreviewOfAVanishedDeviceNamesIt) {
+// The camera goes away during the preview: the banner names it, the preview stops.
+TEST_F(Capture, CameraGoneDuringPreviewShowsTheBanner) {
   live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
-                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_VANISH_AFTER", "0"}});
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_VANISH_AFTER", "20"}});
   MakePanel();
   Click("capture_preview");
-  if (panel_->previewing()) {  // the node opened; the stream ends at once
-    ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->previewing(); }, 10000));
-    EXPECT_TRUE(panel_->banner_text().startsWith(QString("camera disconnected (%1)").arg(live_test::kFakeDevice)))
-        << panel_->banner_text().toStdString() << " / " << panel_->status_text().toStdString();
-  } else {
-    EXPECT_TRUE(panel_->status_text().contains(live_test::kFakeDevice)) << panel_->status_text().toStdString();
-  }
+  ASSERT_TRUE(panel_->previewing()) << panel_->status_text().toStdString();
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->previewing(); }, 10000));
+  EXPECT_EQ(panel_->banner_text(),
+            QString("camera disconnected (%1) — the preview stopped").arg(live_test::kFakeDevice));
+  EXPECT_TRUE(panel_->status_text().startsWith(QString("preview of %1 ended: ").arg(live_test::kFakeDevice)))
+      << panel_->status_text().toStdString();
+  EXPECT_GT(panel_->preview_frames(), 0);
+  EXPECT_LE(panel_->preview_frames(), 20);
+}
+
+// Bad overlay fields: one line naming the field or the file; the preview still runs.
+TEST_F(Capture, BadMarkerColourAndLayoutAreNamed) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}});
+  MakePanel();
+  const fs::path missing = live_test::TempDir("ui_capture_fields") / "no_layout.json";
+  SetText("capture_layout", QString::fromStdString(missing.string()));
+  Child<QCheckBox>(panel_.get(), "capture_detect")->setChecked(true);
+  SetText("capture_marker_color", "chartreuse");
+  Click("capture_preview");
+  ASSERT_TRUE(panel_->previewing()) << panel_->status_text().toStdString();
+  EXPECT_TRUE(panel_->detection_text().startsWith("marker colour")) << panel_->detection_text().toStdString();
+  EXPECT_TRUE(panel_->detection_text().contains("green")) << "the accepted names are listed";
+  EXPECT_TRUE(panel_->layout_text().contains(QString::fromStdString(missing.string())))
+      << panel_->layout_text().toStdString();
+  EXPECT_TRUE(QTest::qWaitFor([&] { return panel_->preview_frames() >= 5; }, 10000));
+  EXPECT_TRUE(panel_->detection_counts().empty());
 }
 
 int main(int argc, char** argv) {

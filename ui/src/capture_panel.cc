@@ -388,8 +388,12 @@ void CapturePanel::BuildUi() {
 
   auto* columns = new QHBoxLayout;
   root->addLayout(columns, 1);
-  auto* form_column = new QVBoxLayout;
-  columns->addLayout(form_column, 0);
+  // A fixed width: the wrapped result lines (long paths) then get the height they need.
+  auto* side = new QWidget(this);
+  side->setFixedWidth(440);
+  auto* form_column = new QVBoxLayout(side);
+  form_column->setContentsMargins(0, 0, 0, 0);
+  columns->addWidget(side, 0);
 
   auto* camera_box = new QGroupBox(tr("Camera"), this);
   auto* camera_form = new QFormLayout(camera_box);
@@ -454,7 +458,10 @@ void CapturePanel::BuildUi() {
   form_column->addWidget(preview_);
 
   auto* take_box = new QGroupBox(tr("Take"), this);
-  auto* take_form = new QFormLayout(take_box);
+  // The result lines under the form, over the group's whole width.
+  auto* take_column = new QVBoxLayout(take_box);
+  auto* take_form = new QFormLayout;
+  take_column->addLayout(take_form);
   auto* out_row = new QHBoxLayout;
   out_ = new QLineEdit(this);
   out_->setObjectName("capture_out");
@@ -493,12 +500,12 @@ void CapturePanel::BuildUi() {
   stop_->setObjectName("capture_stop");
   buttons->addWidget(record_);
   buttons->addWidget(stop_);
-  take_form->addRow(buttons);
+  take_column->addLayout(buttons);
   recording_ = new QLabel(this);
   recording_->setObjectName("capture_recording");
   recording_->setWordWrap(true);
   recording_->setTextInteractionFlags(Qt::TextSelectableByMouse);
-  take_form->addRow(recording_);
+  take_column->addWidget(recording_);
   form_column->addWidget(take_box);
 
   status_ = new QLabel(this);
@@ -507,9 +514,6 @@ void CapturePanel::BuildUi() {
   status_->setTextInteractionFlags(Qt::TextSelectableByMouse);
   form_column->addWidget(status_);
   form_column->addStretch(1);
-  for (QGroupBox* box : {camera_box, overlay_box, take_box}) box->setMaximumWidth(440);
-  status_->setMaximumWidth(440);
-  preview_->setMaximumWidth(440);
 
   auto* view_column = new QVBoxLayout;
   columns->addLayout(view_column, 1);
@@ -529,7 +533,10 @@ void CapturePanel::BuildUi() {
   connect(format_, &QComboBox::currentIndexChanged, this, &CapturePanel::FormatChanged);
   connect(size_, &QComboBox::currentIndexChanged, this, &CapturePanel::SizeChanged);
   connect(fps_, &QComboBox::currentIndexChanged, this, &CapturePanel::RestartPreviewIfRunning);
-  connect(lock_, &QCheckBox::toggled, this, &CapturePanel::RestartPreviewIfRunning);
+  connect(lock_, &QCheckBox::toggled, this, [this] {
+    ShowLockIntent();
+    RestartPreviewIfRunning();
+  });
   connect(detect_, &QCheckBox::toggled, this, &CapturePanel::RestartPreviewIfRunning);
   connect(marker_color_, &QLineEdit::editingFinished, this, [this] {
     if (detect_->isChecked()) RestartPreviewIfRunning();
@@ -559,6 +566,7 @@ void CapturePanel::BuildUi() {
   connect(record_, &QPushButton::clicked, this, &CapturePanel::StartRecording);
   connect(stop_, &QPushButton::clicked, this, &CapturePanel::StopRecording);
   disk_->setText(FreeSpaceText(out_->text().trimmed().toStdString()));
+  ShowLockIntent();
   LayoutChanged();
 }
 
@@ -578,6 +586,7 @@ void CapturePanel::RefreshDevices() {
     device_->clear();
     for (const CameraDescription& c : live_->cameras)
       device_->addItem(QString("%1 (%2, %3)").arg(Q(c.name), Q(c.id), Q(c.backend)), Q(c.id));
+    for (int i = 0; i < device_->count(); ++i) device_->setItemData(i, device_->itemText(i), Qt::ToolTipRole);
     const int keep = device_->findData(previous);
     if (keep >= 0) device_->setCurrentIndex(keep);
   }
@@ -690,6 +699,14 @@ void CapturePanel::LayoutChanged() {
   if (detect_->isChecked()) RestartPreviewIfRunning();
 }
 
+void CapturePanel::ShowLockIntent() {
+  lock_report_->setStyleSheet({});
+  lock_report_->setText(lock_->isChecked()
+                            ? tr("the preview and the take lock after 10 warm-up frames")
+                            : tr("not locked: the camera's automatic exposure, gain and white "
+                                 "balance stay as they are"));
+}
+
 void CapturePanel::RestartPreviewIfRunning() {
   if (previewing()) StartPreview();
 }
@@ -770,9 +787,7 @@ bool CapturePanel::StartPreview() {
                   .arg(config.fps, 0, 'g', 4)
                   .arg(adjusted),
               false);
-    lock_report_->setText(lock_->isChecked() ? tr("locking after 10 warm-up frames ...")
-                                             : tr("not locked: the camera's automatic exposure, "
-                                                  "gain and white balance stay as they are"));
+    ShowLockIntent();
     view_->SetMessage(lock_->isChecked() ? tr("warming up before the lock ...") : QString());
   } catch (const std::exception& e) {
     const QString what = Q(e.what());
@@ -868,9 +883,10 @@ void CapturePanel::PollPreview() {
     const CaptureSummary summary = L.pipeline->Wait();
     const QString device = Q(L.device);
     StopPreview();
-    if (summary.end == CaptureEnd::kDeviceLost)
-      ShowBanner(tr("camera disconnected (%1) — the preview stopped: %2").arg(device, Q(summary.message)));
-    else
+    if (summary.end == CaptureEnd::kDeviceLost) {
+      ShowBanner(tr("camera disconnected (%1) — the preview stopped").arg(device));
+      SetStatus(tr("preview of %1 ended: %2").arg(device, Q(summary.message)), true);
+    } else
       SetStatus(tr("preview of %1 ended: %2: %3").arg(device, Q(CaptureEndName(summary.end)),
                                                       Q(summary.message)), true);
   }
@@ -916,6 +932,9 @@ bool CapturePanel::StartRecording() {
   L.resume_preview = previewing();
   StopPreview();  // one reader per V4L2 device: the job opens it itself
   view_->SetMessage(tr("recording — the preview is paused (the record job holds the camera)"));
+  stream_->setText(tr("preview paused while the take records; its counters are under Take"));
+  view_->ClearDetections();
+  detections_->clear();
   banner_->hide();
   L.record = std::make_shared<RecordState>();
   L.record_options = o;
@@ -1035,7 +1054,10 @@ void CapturePanel::RecordFinished(const QString& error, bool cancelled) {
                           .arg(take.lost_in_queue)
                           .arg(take.lost_writing)
                           .arg(Q(take.end_reason), lock_line));
+  for (const std::string& a : summary->stream.adjustments)
+    recording_->setText(recording_->text() + tr("\nthe camera adjusted %1").arg(Q(a)));
   ProposeNextOutput();
+  stream_->setText(tr("no preview"));
   // The preview first, so that its start does not hide the take's result line or banner.
   if (L.resume_preview && take.end_reason != "device_lost") StartPreview();
   const bool asked = take.end_reason == "frame_limit" || take.end_reason == "duration_limit" ||
@@ -1047,11 +1069,13 @@ void CapturePanel::RecordFinished(const QString& error, bool cancelled) {
     end_error = tr("camera disconnected (%1) — the take was finalised: %2, %3 frames")
                     .arg(device, path).arg(frames);
     ShowBanner(end_error);
+    SetStatus(tr("take ended: %1: %2").arg(Q(take.end_reason), Q(take.message)), true);
   } else if (!asked && !stopped_early) {
     end_error = tr("the take ended early (%1: %2) — it was finalised: %3, %4 frames")
                     .arg(Q(take.end_reason), Q(take.message), path)
                     .arg(frames);
     ShowBanner(end_error);
+    SetStatus(tr("take ended: %1: %2").arg(Q(take.end_reason), Q(take.message)), true);
   } else if (stopped_early) {
     SetStatus(tr("take stopped before its %1 s limit: %2, %3 frames (take.json marks it "
                  "incomplete)").arg(L.record_options.max_seconds).arg(path).arg(frames), false);
@@ -1113,7 +1137,6 @@ void CapturePanel::SetStatus(const QString& text, bool error) {
 void CapturePanel::ShowBanner(const QString& text) {
   banner_->setText(text);
   banner_->show();
-  SetStatus(text, true);
 }
 
 QString CapturePanel::status_text() const { return status_->text(); }
@@ -1123,6 +1146,7 @@ QString CapturePanel::recording_text() const { return recording_->text(); }
 QString CapturePanel::disk_text() const { return disk_->text(); }
 QString CapturePanel::banner_text() const { return banner_->isHidden() ? QString() : banner_->text(); }
 QString CapturePanel::detection_text() const { return detections_->text(); }
+QString CapturePanel::layout_text() const { return layout_status_->text(); }
 QImage CapturePanel::preview_image() const { return live_->image; }
 int64_t CapturePanel::preview_frames() const { return live_->shown; }
 std::vector<int> CapturePanel::detection_counts() const { return live_->detection_counts; }

@@ -64,6 +64,7 @@ class CapturePanel : public QWidget {
   QString disk_text() const;       // free disk space at the output's folder
   QString banner_text() const;     // empty while no banner is shown
   QString detection_text() const;  // markers found per view, empty when detection is off
+  QString layout_text() const;     // the layout.json's views, or why it was not read
   QImage preview_image() const;    // the newest preview frame (RGB32), null before any
   int64_t preview_frames() const;  // preview frames shown since the preview started
   // Markers found per layout view in the newest detected frame; empty when none ran.
@@ -89,6 +90,7 @@ class CapturePanel : public QWidget {
   void SizeChanged();
   void LayoutChanged();
   void RestartPreviewIfRunning();
+  void ShowLockIntent();  // the lock line before a stream reports what it held
   void PollPreview();
   void PollRecording();
   void RecordFinished(const QString& error, bool cancelled);
