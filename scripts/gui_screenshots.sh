@@ -35,6 +35,8 @@ states=(
   "layout|--do mode_layout"
   "export|--do mode_export"
   "export-done|--do mode_export,click:export_trajectories"
+  "calibrate|- --do mode_calibrate"
+  "calibrate-done|- --do mode_calibrate,fill:calib_input=$root/fixtures/data/calib,fill:calib_layout=$root/fixtures/data/calib/layout.json,fill:calib_target=chessboard:9x6:15,fill:calib_out=$out/rig.json,click:calibrate"
 )
 for size in 1920x1080 1366x768; do
   for entry in "${states[@]}"; do
@@ -45,6 +47,7 @@ for size in 1920x1080 1366x768; do
     cp -r "$base" "$session"
     args=("$session")
     if [ "$opts" = "-" ]; then args=(); opts=""; fi
+    if [ "${opts:0:2}" = "- " ]; then args=(); opts=${opts:2}; fi  # no session, with options
     if [ "$opts" = "take" ]; then args=("$face"); opts=""; fi  # a take without a session
     # shellcheck disable=SC2086  # the options are words
     xvfb-run -a -s "-screen 0 ${size}x24" "$build/mirrorcap-gui" "${args[@]}" $opts \

@@ -24,6 +24,11 @@ add_library(mirrorcap_ui STATIC
   src/details_panel.cc
   src/image_tile.cc
   src/layout_panel.cc
+  include/mirrorcap/ui/calibrate_panel.h
+  include/mirrorcap/ui/rig_sketch.h
+  src/ui_text.h
+  src/calibrate_panel.cc
+  src/rig_sketch.cc
 )
 set_target_properties(mirrorcap_ui PROPERTIES AUTOMOC ON)
 target_include_directories(mirrorcap_ui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -31,6 +36,12 @@ target_link_libraries(mirrorcap_ui
   PUBLIC Qt6::Widgets mirrorcap_jobs mirrorcap_tracking mirrorcap_capture mirrorcap_calib
   PRIVATE mirrorcap_trajectories opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(mirrorcap_ui PRIVATE MIRRORCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# Capture mode needs the live module (V4L2/libcamera); without it the ui builds without the panel.
+if(TARGET mirrorcap_live)
+  target_sources(mirrorcap_ui PRIVATE include/mirrorcap/ui/capture_panel.h src/capture_panel.cc)
+  target_link_libraries(mirrorcap_ui PRIVATE mirrorcap_live)
+  target_compile_definitions(mirrorcap_ui PUBLIC MIRRORCAP_UI_HAS_LIVE=1)
+endif()
 
 add_executable(mirrorcap-gui app/main.cc)
 target_link_libraries(mirrorcap-gui PRIVATE mirrorcap_ui)

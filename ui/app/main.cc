@@ -4,7 +4,8 @@
 // Options for scripts (scripts/gui_screenshots.sh) and tests:
 //   --size WxH            window size (default: the last one, or 1600x960)
 //   --do a,b,...          trigger these actions (shortcut table ids) once the frame is shown
-//                         (click:NAME clicks the window's button of that object name)
+//                         (click:NAME clicks the window's button of that object name;
+//                         fill:NAME=TEXT types TEXT into its line edit of that name)
 //   --select M            select marker M (in order with the --do actions)
 //   --unmirror            mirror views un-mirrored
 //   --retrack-delay-ms N  slow re-tracks down (a screenshot of one running)
@@ -17,10 +18,12 @@
 #include <QAbstractButton>
 #include <QApplication>
 #include <QElapsedTimer>
+#include <QLineEdit>
 #include <QScreen>
 #include <QStringList>
 #include <QTimer>
 
+#include "mirrorcap/ui/calibrate_panel.h"
 #include "mirrorcap/ui/details_panel.h"
 #include "mirrorcap/ui/export_panel.h"
 #include "mirrorcap/ui/main_window.h"
@@ -118,6 +121,16 @@ int main(int argc, char** argv) {
         }
         b->click();
       }
+      else if (id.startsWith("fill:") && id.contains('=')) {  // a line edit by its object name
+        const QString name = id.mid(5, id.indexOf('=') - 5);
+        auto* e = window.findChild<QLineEdit*>(name);
+        if (!e) {
+          std::fprintf(stderr, "mirrorcap-gui: error: --do: no field '%s'\n", qPrintable(name));
+          return 2;
+        }
+        e->setText(id.mid(id.indexOf('=') + 1));
+        Q_EMIT e->editingFinished();
+      }
       else if (QAction* a = window.action(id.toStdString())) a->trigger();
       else {
         std::fprintf(stderr, "mirrorcap-gui: error: --do: no action '%s'\n", qPrintable(id));
@@ -127,8 +140,10 @@ int main(int argc, char** argv) {
     }
     WaitFor([&] { return !presenter->IsOpen() || presenter->image_frame() == presenter->frame(); }, 5000);
     // Exports and detail computations started by the actions: their result is the picture.
-    WaitFor([&] { return !window.details_panel()->running() && !window.export_panel()->running(); },
-            60000);
+    WaitFor([&] {
+      return !window.details_panel()->running() && !window.export_panel()->running() &&
+             !window.calibrate_panel()->running();
+    }, 60000);
     Pump(delay_ms > 0 ? 700 : 200);
     // A dialog over the window (the new-take dialog) is what the screen shows: grab it.
     QWidget* modal = QApplication::activeModalWidget();

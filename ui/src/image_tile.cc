@@ -1,8 +1,29 @@
 #include "mirrorcap/ui/image_tile.h"
 
+#include <opencv2/imgproc.hpp>
+
 #include <QPainter>
 
+#include "ui_text.h"
+
 namespace mirrorcap::ui {
+
+// Format_RGB32 (bytes B, G, R, 0xff: what cv::COLOR_BGR2BGRA writes) is the raster paint
+// engine's native format: painting it converts nothing, where an RGB888 image is converted
+// whole on every drawImage (measured: the largest cost of a cached scrub step).
+QImage BgrToQImage(const cv::Mat& bgr) {
+  cv::Mat src = bgr;
+  if (src.depth() == CV_16U) src.convertTo(src, CV_8U, 1.0 / 256.0);
+  QImage out(src.cols, src.rows, QImage::Format_RGB32);
+  cv::Mat dst(src.rows, src.cols, CV_8UC4, out.bits(), size_t(out.bytesPerLine()));
+  if (src.channels() == 1)
+    cv::cvtColor(src, dst, cv::COLOR_GRAY2BGRA);
+  else if (src.channels() == 4)
+    src.copyTo(dst);
+  else
+    cv::cvtColor(src, dst, cv::COLOR_BGR2BGRA);
+  return out;
+}
 
 ImageTile::ImageTile(const QString& title, QWidget* parent) : QWidget(parent), title_(title) {
   setMinimumSize(160, 140);

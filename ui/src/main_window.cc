@@ -23,6 +23,7 @@
 #include <QHeaderView>
 #include <QInputDialog>
 #include <QLabel>
+#include <QLineEdit>
 #include <QListView>
 #include <QListWidget>
 #include <QMenuBar>
@@ -44,6 +45,10 @@
 #include <QVBoxLayout>
 
 #include "mirrorcap/jobs/track_job.h"
+#include "mirrorcap/ui/calibrate_panel.h"
+#ifdef MIRRORCAP_UI_HAS_LIVE
+#include "mirrorcap/ui/capture_panel.h"
+#endif
 #include "mirrorcap/ui/details_panel.h"
 #include "mirrorcap/ui/export_panel.h"
 #include "mirrorcap/ui/layout_panel.h"
@@ -121,6 +126,22 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   stack_->addWidget(layout_);
   export_ = new ExportPanel(presenter_, stack_);
   stack_->addWidget(export_);
+  calibrate_ = new CalibratePanel(stack_);
+  stack_->addWidget(calibrate_);
+  connect(calibrate_, &CalibratePanel::calibrationFinished, this, [this](const QString& error) {
+    if (!error.isEmpty()) return;
+    last_rig_ = calibrate_->written_rig();
+    statusBar()->showMessage(tr("rig written: %1 (offered for the next new session)").arg(last_rig_), 12000);
+  });
+#ifdef MIRRORCAP_UI_HAS_LIVE
+  capture_ = new CapturePanel(stack_);
+  stack_->addWidget(capture_);
+  // A finished take goes on to tracking: the new-session dialog, as `mirrorcap gui <take>`.
+  connect(capture_, &CapturePanel::takeRecorded, this, [this](const QString& take) {
+    statusBar()->showMessage(tr("take recorded: %1").arg(take), 12000);
+    StartNewSession(take);
+  });
+#endif
   BuildActions();
   status_ = new QLabel(this);
   statusBar()->addPermanentWidget(status_);
@@ -141,6 +162,7 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
     // residual column came: "..." instead of the labels, seen in the screenshots).
     table_->horizontalHeader()->setSectionResizeMode(QHeaderView::ResizeToContents);
     table_->horizontalHeader()->setStretchLastSection(false);
+    UpdateModeActions();
     SetMode(Mode::kCorrect);
     UpdateTitle();
     UpdateStatus();
@@ -427,6 +449,8 @@ void MainWindow::BuildActions() {
       {"mode_details", [this] { SetMode(Mode::kDetails); }},
       {"mode_layout", [this] { SetMode(Mode::kLayout); }},
       {"mode_export", [this] { SetMode(Mode::kExport); }},
+      {"mode_calibrate", [this] { SetMode(Mode::kCalibrate); }},
+      {"mode_capture", [this] { SetMode(Mode::kCapture); }},
       {"compute_details",
        [this] {
          if (mode_ == Mode::kDetails) details_->Compute();
@@ -443,7 +467,9 @@ void MainWindow::BuildActions() {
       "nudge_left", "nudge_right", "nudge_up", "nudge_down", "fine_left", "fine_right",
       "fine_up", "fine_down", "accept", "place_predicted", "delete", "delete_track",
       "occlude", "relabel", "merge", "swap"};
-  const std::set<std::string> need_session = {"open", "quit", "help", "cancel"};
+  // Actions that work without a session.
+  const std::set<std::string> no_session_needed = {
+      "open", "quit", "help", "cancel", "mode_correct", "mode_calibrate", "mode_capture"};
 
   std::map<std::string, QMenu*> menus;
   const std::map<std::string, QString> menu_of = {
@@ -464,7 +490,7 @@ void MainWindow::BuildActions() {
     const auto it = handlers.find(spec.id);
     const std::function<void()> fn = it == handlers.end() ? std::function<void()>() : it->second;
     const bool selection = need_selection.count(spec.id) > 0;
-    const bool session = need_session.count(spec.id) == 0;
+    const bool session = no_session_needed.count(spec.id) == 0;
     connect(a, &QAction::triggered, this, [this, fn, selection, session] {
       if (session && !presenter_->IsOpen()) return;
       if (selection && presenter_->selected().empty()) {
@@ -487,7 +513,10 @@ void MainWindow::BuildActions() {
   mode_bar_->setToolButtonStyle(Qt::ToolButtonTextOnly);
   auto* modes = new QActionGroup(this);
   // Short button texts (the menu keeps the long ones): the long ones crowded the menu bar.
-  const std::pair<const char*, QString> mode_buttons[] = {{"mode_correct", tr("Correct")},
+  // In the order of the operator's day.
+  const std::pair<const char*, QString> mode_buttons[] = {{"mode_capture", tr("Capture")},
+                                                          {"mode_calibrate", tr("Calibrate")},
+                                                          {"mode_correct", tr("Correct")},
                                                           {"mode_details", tr("Details")},
                                                           {"mode_layout", tr("Layout")},
                                                           {"mode_export", tr("Export")}};
@@ -500,7 +529,7 @@ void MainWindow::BuildActions() {
   }
   actions_["mode_correct"]->setChecked(true);
   menuBar()->setCornerWidget(mode_bar_, Qt::TopRightCorner);  // no row of its own
-  mode_bar_->setEnabled(false);
+  UpdateModeActions();
   // File menu extras.
   QMenu* file = menus[S(tr("&File"))];
   auto* example = new QAction(tr("Open bundled example"), this);
@@ -511,26 +540,38 @@ void MainWindow::BuildActions() {
   connect(close_session, &QAction::triggered, this, [this] {
     presenter_->Close();
     RefreshRecent();
-    stack_->setCurrentWidget(start_page_);
-    mode_bar_->setEnabled(false);
-    UpdateTitle();
+    SetMode(Mode::kCorrect);  // the start page
+    UpdateModeActions();
   });
   file->insertAction(actions_["quit"], close_session);
 }
 
+void MainWindow::UpdateModeActions() {
+  for (const char* id : {"mode_details", "mode_layout", "mode_export"})
+    actions_[id]->setEnabled(presenter_->IsOpen());
+  actions_["mode_capture"]->setEnabled(capture_ != nullptr);
+  if (!capture_) actions_["mode_capture"]->setToolTip(tr("capture needs the live module (V4L2, libcamera)"));
+}
+
 bool MainWindow::SetMode(Mode mode) {
-  if (!presenter_->IsOpen()) return false;
+  const bool needs_session = mode == Mode::kDetails || mode == Mode::kLayout || mode == Mode::kExport;
+  if (needs_session && !presenter_->IsOpen()) return false;
+  if (mode == Mode::kCapture && !capture_) return false;
   mode_ = mode;
-  QWidget* page = mode == Mode::kExport    ? static_cast<QWidget*>(export_)
-                  : mode == Mode::kDetails ? static_cast<QWidget*>(details_)
-                  : mode == Mode::kLayout  ? static_cast<QWidget*>(layout_)
-                                           : workspace_;
+  QWidget* page = mode == Mode::kExport      ? static_cast<QWidget*>(export_)
+                  : mode == Mode::kDetails   ? static_cast<QWidget*>(details_)
+                  : mode == Mode::kLayout    ? static_cast<QWidget*>(layout_)
+                  : mode == Mode::kCalibrate ? static_cast<QWidget*>(calibrate_)
+                  : mode == Mode::kCapture   ? static_cast<QWidget*>(capture_)
+                  : presenter_->IsOpen()     ? workspace_
+                                             : start_page_;
   stack_->setCurrentWidget(page);
-  mode_bar_->setEnabled(true);
-  actions_[mode == Mode::kExport    ? "mode_export"
-           : mode == Mode::kDetails ? "mode_details"
-           : mode == Mode::kLayout  ? "mode_layout"
-                                    : "mode_correct"]
+  actions_[mode == Mode::kExport      ? "mode_export"
+           : mode == Mode::kDetails   ? "mode_details"
+           : mode == Mode::kLayout    ? "mode_layout"
+           : mode == Mode::kCalibrate ? "mode_calibrate"
+           : mode == Mode::kCapture   ? "mode_capture"
+                                      : "mode_correct"]
       ->setChecked(true);
   // The workspace's single keys belong to the workspace: typing in a form elsewhere must not
   // move markers. Frame navigation and the session/view/mode actions stay.
@@ -629,6 +670,8 @@ bool MainWindow::OpenPath(const QString& path, bool quiet) {
 NewSessionDialog* MainWindow::StartNewSession(const QString& take) {
   auto* d = new NewSessionDialog(take, this);
   d->setAttribute(Qt::WA_DeleteOnClose);
+  // No rig beside the take: the one just calibrated is the likely one.
+  if (d->rig_edit()->text().isEmpty() && !last_rig_.isEmpty()) d->rig_edit()->setText(last_rig_);
   connect(d, &QDialog::accepted, this, [this, d] {
     StartTrackJob(d->take(), d->layout(), d->rig(), d->session(), QFileInfo(d->take()).fileName());
   });
@@ -738,14 +781,16 @@ void MainWindow::RefreshRecent() {
 }
 
 void MainWindow::UpdateTitle() {
+  const QString mode = mode_ == Mode::kExport      ? tr(" — export")
+                       : mode_ == Mode::kDetails   ? tr(" — expression details")
+                       : mode_ == Mode::kLayout    ? tr(" — layout")
+                       : mode_ == Mode::kCalibrate ? tr(" — calibration")
+                       : mode_ == Mode::kCapture   ? tr(" — capture")
+                                                   : QString();
   if (!presenter_->IsOpen()) {
-    setWindowTitle(tr("MirrorCap"));
+    setWindowTitle(tr("MirrorCap%1").arg(mode));
     return;
   }
-  const QString mode = mode_ == Mode::kExport    ? tr(" — export")
-                       : mode_ == Mode::kDetails ? tr(" — expression details")
-                       : mode_ == Mode::kLayout  ? tr(" — layout")
-                                                 : QString();
   setWindowTitle(tr("%1 — frame %2%3 — MirrorCap")
                      .arg(presenter_->SessionName())
                      .arg(presenter_->frame())

@@ -59,6 +59,8 @@ const std::vector<ShortcutSpec>& ShortcutTable() {
       {"mode_layout", "window", "Mode", "layout editor (view polygons)", {"Ctrl+3"}},
       {"mode_export", "window", "Mode", "export trajectories, ratio images, normal maps",
        {"Ctrl+4"}},
+      {"mode_calibrate", "window", "Mode", "calibration: board take -> rig.json", {"Ctrl+5"}},
+      {"mode_capture", "window", "Mode", "capture: camera preview and recording", {"Ctrl+6"}},
       {"compute_details", "window", "Mode", "(details) compute this frame",
        {"Ctrl+Return"}},
       {"confidence_overlay", "window", "Mode", "(details) confidence mask overlay on / off", {"C"}},

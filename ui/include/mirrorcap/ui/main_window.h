@@ -2,7 +2,11 @@
 // The operator application's main window: a start page (open a session, recent sessions, the
 // bundled example) and, once a session is open, its modes: the correction workspace (three
 // view panes, the marker table, the timeline, the history, the re-track progress), expression
-// details (details_panel.h), the layout editor (layout_panel.h) and export (export_panel.h), switched from the mode bar or Ctrl+1..4. Every action comes from the shortcut table
+// details (details_panel.h), the layout editor (layout_panel.h) and export (export_panel.h),
+// switched from the mode bar or Ctrl+1..4. Calibration (calibrate_panel.h, Ctrl+5) and capture
+// (capture_panel.h, Ctrl+6; built with the live module) come before a session and need none:
+// a recorded take opens in the new-session dialog, a calibrated rig is offered there.
+// Every action comes from the shortcut table
 // (shortcuts.h); the presenter (presenter.h) does the work. Thread-safety: GUI thread only.
 
 #include <map>
@@ -25,6 +29,8 @@ class QToolBar;
 
 namespace mirrorcap::ui {
 
+class CalibratePanel;
+class CapturePanel;
 class DetailsPanel;
 class ExportPanel;
 class HelpOverlay;
@@ -61,12 +67,16 @@ class MainWindow : public QMainWindow {
   QProgressDialog* track_progress() const;
   void CancelTrackJob();
 
-  // The session's modes (the correction workspace is the one a session opens in). Outside the
-  // workspace its correction, selection and re-track actions are disabled; frame navigation
-  // stays. False when no session is open.
-  enum class Mode { kCorrect, kDetails, kLayout, kExport };
+  // The modes. The session's (the correction workspace is the one a session opens in; without
+  // a session it is the start page) and the two before a session (calibrate, capture), which
+  // need none. Outside the workspace its correction, selection and re-track actions are
+  // disabled; frame navigation stays. False for a session mode when no session is open, and
+  // for capture without the live module.
+  enum class Mode { kCorrect, kDetails, kLayout, kExport, kCalibrate, kCapture };
   bool SetMode(Mode mode);
   Mode mode() const { return mode_; }
+  CalibratePanel* calibrate_panel() const { return calibrate_; }
+  CapturePanel* capture_panel() const { return capture_; }  // null without the live module
   ExportPanel* export_panel() const { return export_; }
   DetailsPanel* details_panel() const { return details_; }
   LayoutPanel* layout_panel() const { return layout_; }
@@ -104,6 +114,7 @@ class MainWindow : public QMainWindow {
   void Trigger(const std::string& id);
   void Nudge(double dx, double dy);
   void UpdateTitle();
+  void UpdateModeActions();  // session modes need a session, capture the live module
   void UpdateStatus();
   void SyncTableSelection();
   void AddRecent(const QString& dir);
@@ -139,6 +150,9 @@ class MainWindow : public QMainWindow {
   ExportPanel* export_ = nullptr;
   DetailsPanel* details_ = nullptr;
   LayoutPanel* layout_ = nullptr;
+  CalibratePanel* calibrate_ = nullptr;
+  CapturePanel* capture_ = nullptr;
+  QString last_rig_;  // the rig.json the calibration mode last wrote (offered for new sessions)
   QToolBar* mode_bar_ = nullptr;
   Mode mode_ = Mode::kCorrect;
   bool unmirrored_ = false;
