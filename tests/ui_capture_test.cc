@@ -41,6 +41,18 @@ namespace {
 
 const std::string kFaceTake = std::string(MIRRORCAP_SOURCE_DIR) + "/fixtures/data/face";
 
+// The fixture's frames alone, for FAKE_V4L2_SOURCE: the emulation plays every *.png of a
+// folder, and the fixture folder also holds face_mask.png (a white disc on black).
+std::string FaceFrames() {
+  static const std::string dir = [] {
+    const fs::path d = test_util::ScratchDir("ui_capture_face_frames");
+    for (const auto& e : fs::directory_iterator(kFaceTake))
+      if (e.path().filename().string().rfind("frame_", 0) == 0) fs::copy_file(e.path(), d / e.path().filename());
+    return d.string();
+  }();
+  return dir;
+}
+
 template <typename T>
 T* Child(QWidget* parent, const char* name) {
   T* w = parent->findChild<T*>(name);
@@ -130,7 +142,7 @@ TEST_F(Capture, DevicePickerFromTheEnumeration) {
   ASSERT_EQ(fps->count(), 2);
   EXPECT_EQ(fps->itemText(0), "30 fps");
   EXPECT_EQ(fps->itemText(1), "15 fps");
-  EXPECT_TRUE(panel_->status_text().contains("camera(s) found")) << panel_->status_text().toStdString();
+  EXPECT_EQ(panel_->status_text(), "1 camera found");
 }
 
 // The preview shows the camera's frames (the fixture take the emulation plays), with the
@@ -138,7 +150,7 @@ TEST_F(Capture, DevicePickerFromTheEnumeration) {
 TEST_F(Capture, PreviewShowsFramesWithLayoutAndMarkers) {
   // No automatic exposure: it would scale the luma of the fixture's frames.
   live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "YUYV"}, {"FAKE_V4L2_SIZES", "640x360"},
-                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", kFaceTake},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", FaceFrames()},
                           {"FAKE_V4L2_NO_AUTO", "1"}});
   MakePanel();
   SetText("capture_layout", QString::fromStdString(kFaceTake + "/layout.json"));
@@ -170,6 +182,10 @@ TEST_F(Capture, PreviewShowsFramesWithLayoutAndMarkers) {
       << panel_->detection_text().toStdString();
   QTest::qWait(200);
   Screenshot("capture_preview");
+  if (std::getenv("MIRRORCAP_SCREENSHOT_DIR")) {
+    panel_->resize(1366, 700);  // the panel's share of a 1366x768 screen
+    Screenshot("capture_preview_1366");
+  }
   panel_->StopPreview();
   EXPECT_FALSE(panel_->previewing());
 }
@@ -214,7 +230,7 @@ TEST_F(Capture, LockHoldsExposureGainAndWhiteBalance) {
 // in the file, which replays; takeRecorded and captureEnded("") once.
 TEST_F(Capture, RecordFiveSeconds) {
   live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "MJPG"}, {"FAKE_V4L2_SIZES", "640x360"},
-                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", kFaceTake}});
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", FaceFrames()}});
   MakePanel();
   const fs::path out = live_test::TempDir("ui_capture_5s") / "take.mkv";
   SetText("capture_out", QString::fromStdString(out.string()));

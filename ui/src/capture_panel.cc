@@ -27,6 +27,8 @@
 #include <QLineEdit>
 #include <QPainter>
 #include <QPushButton>
+#include <QScrollArea>
+#include <QScrollBar>
 #include <QShowEvent>
 #include <QSignalBlocker>
 #include <QStandardPaths>
@@ -231,7 +233,11 @@ class CapturePreviewView : public QWidget {
     message_ = message;
     update();
   }
-  const QImage& image() const { return image_; }
+  // The last frame dimmed: while a take records the preview is frozen, and must look it.
+  void SetPaused(bool paused) {
+    paused_ = paused;
+    update();
+  }
 
  protected:
   void paintEvent(QPaintEvent*) override {
@@ -244,7 +250,9 @@ class CapturePreviewView : public QWidget {
       const QTransform t(s, 0, 0, s, (width() - s * image_.width()) / 2,
                          (height() - s * image_.height()) / 2);
       p.setRenderHint(QPainter::SmoothPixmapTransform, s < 1.0);
+      p.setOpacity(paused_ ? 0.4 : 1.0);
       p.drawImage(t.mapRect(QRectF(0, 0, image_.width(), image_.height())), image_);
+      p.setOpacity(1.0);
       p.setRenderHint(QPainter::Antialiasing, true);
       const bool layout_fits =
           layout_ && layout_->image_size == cv::Size(image_.width(), image_.height());
@@ -318,6 +326,7 @@ class CapturePreviewView : public QWidget {
   std::vector<std::vector<Detection>> detections_;
   std::vector<std::string> names_;
   QString message_;
+  bool paused_ = false;
 };
 
 struct CapturePanel::Live {
@@ -393,7 +402,14 @@ void CapturePanel::BuildUi() {
   side->setFixedWidth(440);
   auto* form_column = new QVBoxLayout(side);
   form_column->setContentsMargins(0, 0, 0, 0);
-  columns->addWidget(side, 0);
+  // Scrolls on short screens (1366x768 with the window's bars) rather than squeezing rows.
+  auto* side_scroll = new QScrollArea(this);
+  side_scroll->setWidget(side);
+  side_scroll->setWidgetResizable(true);
+  side_scroll->setFrameShape(QFrame::NoFrame);
+  side_scroll->setHorizontalScrollBarPolicy(Qt::ScrollBarAlwaysOff);
+  side_scroll->setFixedWidth(440 + side_scroll->verticalScrollBar()->sizeHint().width());
+  columns->addWidget(side_scroll, 0);
 
   auto* camera_box = new QGroupBox(tr("Camera"), this);
   auto* camera_form = new QFormLayout(camera_box);
@@ -594,7 +610,9 @@ void CapturePanel::RefreshDevices() {
     SetStatus(tr("no camera found (V4L2 /dev/video*, libcamera); MIRRORCAP_V4L2_DEVICES adds "
                  "device paths"), true);
   else
-    SetStatus(tr("%n camera(s) found", nullptr, int(live_->cameras.size())), false);
+    SetStatus(live_->cameras.size() == 1 ? tr("1 camera found")
+                                         : tr("%1 cameras found").arg(live_->cameras.size()),
+              false);
   DeviceChanged();
 }
 
@@ -932,6 +950,7 @@ bool CapturePanel::StartRecording() {
   L.resume_preview = previewing();
   StopPreview();  // one reader per V4L2 device: the job opens it itself
   view_->SetMessage(tr("recording — the preview is paused (the record job holds the camera)"));
+  view_->SetPaused(true);
   stream_->setText(tr("preview paused while the take records; its counters are under Take"));
   view_->ClearDetections();
   detections_->clear();
@@ -1015,6 +1034,7 @@ void CapturePanel::RecordFinished(const QString& error, bool cancelled) {
   }
   const QString device = Q(L.record_options.device);
   view_->SetMessage({});
+  view_->SetPaused(false);
   UpdateButtons();
   if (!summary) {  // the job threw before the take began (device, output, format)
     const QString line = error.isEmpty() ? tr("record: ended without a summary") : error;
