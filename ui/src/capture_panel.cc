@@ -165,7 +165,16 @@ class DetectionSink : public FrameConsumer {
       const cv::Mat& bgr = frame->Bgr();
       if (bgr.empty()) continue;
       last = now;
-      std::vector<std::vector<Detection>> found = detector->Detect(bgr);
+      std::vector<std::vector<Detection>> found;
+      try {
+        found = detector->Detect(bgr);
+      } catch (const std::exception& e) {
+        // A consumer that throws ends the whole capture: the preview must outlive the check.
+        std::lock_guard lock(mutex_);
+        error_ = e.what();
+        detector.reset();
+        continue;
+      }
       std::lock_guard lock(mutex_);
       detections_ = std::move(found);
       frame_ = frame->index;
@@ -756,15 +765,16 @@ bool CapturePanel::StartPreview() {
     PipelineOptions options;
     options.lock_exposure = lock_->isChecked();
     options.warm_up_frames = lock_->isChecked() ? 10 : 0;  // as the record job: AE settles first
-    auto pipeline = std::make_unique<CapturePipeline>(*camera, options);
+    // The consumers before the pipeline: it is destroyed first (it runs their threads).
     auto preview = std::make_unique<PreviewSink>();
+    std::unique_ptr<DetectionSink> detector;
+    auto pipeline = std::make_unique<CapturePipeline>(*camera, options);
     ConsumerOptions preview_queue;
     preview_queue.name = "preview";
     preview_queue.may_drop = true;
     preview_queue.max_frames = 2;
     preview_queue.nice = 5;
     pipeline->AddConsumer(preview.get(), preview_queue);
-    std::unique_ptr<DetectionSink> detector;
     detections_->setStyleSheet({});
     detections_->clear();
     view_->ClearDetections();
