@@ -36,7 +36,6 @@
 #include <QVBoxLayout>
 
 #include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "mirrorcap/capture/view_layout.h"
 #include "mirrorcap/common/errors.h"
@@ -46,14 +45,13 @@
 #include "mirrorcap/tracking/detector.h"
 #include "mirrorcap/tracking/marker_color.h"
 #include "mirrorcap/ui/job_runner.h"
+#include "ui_text.h"
 
 namespace fs = std::filesystem;
 
 namespace mirrorcap::ui {
 
 namespace {
-
-QString Q(const std::string& s) { return QString::fromStdString(s); }
 
 constexpr int kPreviewPollMs = 30;   // about the camera's frame period
 constexpr int kRecordPollMs = 250;   // the job reports its counters twice a second
@@ -63,12 +61,6 @@ constexpr double kDetectEveryS = 0.25;  // live detection rate: a check, not tra
 QColor ViewColor(const ViewRegion& view, int index) {
   if (!view.mirror) return QColor(61, 180, 230);
   return index % 2 ? QColor(240, 160, 60) : QColor(120, 210, 110);
-}
-
-QImage ToQImage(const cv::Mat& bgr) {
-  cv::Mat bgra;
-  cv::cvtColor(bgr, bgra, cv::COLOR_BGR2BGRA);
-  return QImage(bgra.data, bgra.cols, bgra.rows, int(bgra.step), QImage::Format_RGB32).copy();
 }
 
 QString Bytes(uintmax_t bytes) {
@@ -619,9 +611,7 @@ void CapturePanel::RefreshDevices() {
     SetStatus(tr("no camera found (V4L2 /dev/video*, libcamera); MIRRORCAP_V4L2_DEVICES adds "
                  "device paths"), true);
   else
-    SetStatus(live_->cameras.size() == 1 ? tr("1 camera found")
-                                         : tr("%1 cameras found").arg(live_->cameras.size()),
-              false);
+    SetStatus(Count(qint64(live_->cameras.size()), tr("camera"), tr("cameras")) + tr(" found"), false);
   DeviceChanged();
 }
 
@@ -851,7 +841,7 @@ void CapturePanel::PollPreview() {
   if (L.preview->Latest(&bgr, &index) && index != L.last_index) {
     L.last_index = index;
     ++L.shown;
-    L.image = ToQImage(bgr);
+    L.image = BgrToQImage(bgr);
     view_->SetImage(L.image);
     view_->SetMessage({});
   }
