@@ -13,15 +13,15 @@ option(MIRRORCAP_BUILD_TESTS "Build the unit and replay tests" ON)
 option(MIRRORCAP_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(MIRRORCAP_BUILD_LIVE "Build live capture (V4L2, libcamera) and recording" ON)
 
-# The Qt operator application (ui/, build/mirrorcap-gui): on when Qt 6 Widgets is found; the
-# CLI and the libraries never need Qt.
-find_package(Qt6 QUIET COMPONENTS Widgets)
-if(Qt6Widgets_FOUND)
+# The Qt operator application (ui/, build/mirrorcap-gui): on when Qt 6 Widgets and Charts are
+# found; the CLI and the libraries never need Qt.
+find_package(Qt6 QUIET COMPONENTS Widgets Charts)
+if(Qt6Widgets_FOUND AND Qt6Charts_FOUND)
   set(mirrorcap_gui_default ON)
 else()
   set(mirrorcap_gui_default OFF)
 endif()
-option(MIRRORCAP_BUILD_GUI "Build the Qt operator application (needs Qt 6 Widgets)" ${mirrorcap_gui_default})
+option(MIRRORCAP_BUILD_GUI "Build the Qt operator application (needs Qt 6 Widgets and Charts)" ${mirrorcap_gui_default})
 
 option(MIRRORCAP_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; scripts/fuzz.sh)" OFF)
 

@@ -35,6 +35,7 @@ states=(
   "layout|--do mode_layout"
   "export|--do mode_export"
   "export-done|--do mode_export,click:export_trajectories"
+  "review-3d|--select M05 --do next_frame,next_frame,next_frame,next_frame,next_frame,mode_review"
   "calibrate|- --do mode_calibrate"
   "calibrate-done|- --do mode_calibrate,fill:calib_input=$root/fixtures/data/calib,fill:calib_layout=$root/fixtures/data/calib/layout.json,fill:calib_target=chessboard:9x6:15,fill:calib_out=$out/rig.json,click:calibrate"
 )

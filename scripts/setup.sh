@@ -7,7 +7,7 @@ packages=(
   build-essential cmake pkg-config ninja-build
   libopencv-dev libopencv-contrib-dev
   libeigen3-dev libceres-dev
-  qt6-base-dev libqt6opengl6-dev libgl-dev
+  qt6-base-dev libqt6opengl6-dev libgl-dev qt6-charts-dev
   libcamera-dev libv4l-dev libjpeg-dev
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -7,7 +7,9 @@
 // and accepted by `mirrorcap views`, an overlapping edit refused.
 
 #include <filesystem>
+#include <array>
 #include <map>
+#include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -17,6 +19,10 @@
 #include <opencv2/imgproc.hpp>
 
 #include <QAction>
+#include <QAreaSeries>
+#include <QChart>
+#include <QChartView>
+#include <QLineSeries>
 #include <QCheckBox>
 #include <QComboBox>
 #include <QDoubleSpinBox>
@@ -37,6 +43,8 @@
 #include "mirrorcap/ui/export_panel.h"
 #include "mirrorcap/ui/image_tile.h"
 #include "mirrorcap/ui/layout_panel.h"
+#include "mirrorcap/ui/marker_cloud_view.h"
+#include "mirrorcap/ui/review_panel.h"
 #include "mirrorcap/ui/main_window.h"
 #include "mirrorcap/ui/presenter.h"
 #include "test_util.h"
@@ -456,6 +464,119 @@ TEST_F(Layout, EditsThePolygonsAndSavesALayoutTheCliAccepts) {
   // Revert: the session's layout again.
   QTest::mouseClick(Panel()->findChild<QPushButton*>("revert_layout"), Qt::LeftButton);
   EXPECT_TRUE(Canvas()->layout().views[0].polygon == original.views[0].polygon);
+}
+
+// 3D review: the points are the CLI's reconstruction; a click on a point or a plot jumps
+// the correction workspace there; an edit makes the result stale, and entering the mode again
+// brings it up to date, with the gap the edit made shaded in the plots.
+class Review : public Modes {
+ protected:
+  ReviewPanel* Panel() { return window_->review_panel(); }
+  // Enters the mode by key and waits for its reconstruction; "" when a result is shown.
+  QString EnterAndWait() {
+    QSignalSpy done(Panel(), &ReviewPanel::reconstructed);
+    QTest::keyClick(window_.get(), Qt::Key_7, Qt::ControlModifier);
+    QApplication::processEvents();
+    EXPECT_EQ(window_->mode(), MainWindow::Mode::kReview);
+    if (done.isEmpty() && !done.wait(60000)) return "timed out";
+    return done.takeFirst().at(0).toString();
+  }
+  // The plotted values of plot `i`, by frame (the cursor and the shaded gaps left out).
+  std::map<int, double> Plotted(int i) {
+    std::map<int, double> out;
+    for (QAbstractSeries* s : Panel()->plot(i)->chart()->series()) {
+      auto* line = qobject_cast<QLineSeries*>(s);
+      if (!line || s->objectName() == "cursor") continue;
+      for (const QPointF& p : line->points()) out[int(std::lround(p.x()))] = p.y();
+    }
+    return out;
+  }
+};
+
+TEST_F(Review, PlotsTheCliReconstructionAndJumpsToTheWorkspace) {
+  p_->Select("M05");
+  ASSERT_EQ(EnterAndWait(), "");
+  EXPECT_TRUE(Panel()->has_result());
+  EXPECT_EQ(window_->windowTitle().contains("3D review"), true);
+  ASSERT_EQ(Panel()->plotted_marker(), "M05");
+  // The CLI's CSV (4 decimals) for M05, against the x/y/z plots.
+  const fs::path csv = scratch_ / "cli.csv";
+  const auto r = test_util::Shell(test_util::MirrorcapBinary() + " reconstruct --session " +
+                                  dir_.string() + " --out " + csv.string());
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::map<int, std::array<double, 3>> cli;
+  {
+    std::istringstream in(test_util::ReadFile(csv));
+    std::string line;
+    std::getline(in, line);
+    while (std::getline(in, line)) {
+      std::vector<std::string> f;
+      std::stringstream ls(line);
+      for (std::string x; std::getline(ls, x, ',');) f.push_back(x);
+      if (f.size() >= 6 && f[2] == "M05" && !f[3].empty())
+        cli[std::stoi(f[0])] = {std::stod(f[3]), std::stod(f[4]), std::stod(f[5])};
+    }
+  }
+  ASSERT_GE(cli.size(), 10u);
+  for (int axis = 0; axis < 3; ++axis) {
+    const auto plotted = Plotted(axis);
+    ASSERT_EQ(plotted.size(), cli.size()) << axis;
+    for (const auto& [frame, xyz] : cli) EXPECT_NEAR(plotted.at(frame), xyz[axis], 6e-5) << frame;
+  }
+  EXPECT_EQ(Panel()->plotted_gaps(), 0);
+  Panel()->cloud()->repaint();
+  EXPECT_GT(Panel()->cloud()->points_drawn(), 40);
+
+  // A click on M11's point: the workspace, same frame, M11 selected.
+  p_->SetFrame(4);
+  QApplication::processEvents();
+  const QPointF at = Panel()->cloud()->ScreenPosition("M11");
+  ASSERT_GE(at.x(), 0);
+  QTest::mouseClick(Panel()->cloud(), Qt::LeftButton, {}, at.toPoint());
+  QApplication::processEvents();
+  EXPECT_EQ(window_->mode(), MainWindow::Mode::kCorrect);
+  EXPECT_EQ(p_->selected(), "M11");
+  EXPECT_EQ(p_->frame(), 4);
+
+  // Back in the mode (nothing changed: no new reconstruction), a click on the z plot at frame 8.
+  QTest::keyClick(window_.get(), Qt::Key_7, Qt::ControlModifier);
+  QApplication::processEvents();
+  EXPECT_FALSE(Panel()->running());
+  ASSERT_EQ(Panel()->plotted_marker(), "M11");
+  QChartView* view = Panel()->plot(2);
+  QChart* chart = view->chart();
+  const auto* series = chart->series().front();
+  const QPointF item = chart->mapToPosition(QPointF(8, Plotted(2).begin()->second), const_cast<QAbstractSeries*>(series));
+  const QPoint click = view->mapFromScene(chart->mapToScene(item));
+  QTest::mouseClick(view->viewport(), Qt::LeftButton, {}, click);
+  QApplication::processEvents();
+  EXPECT_EQ(window_->mode(), MainWindow::Mode::kCorrect);
+  EXPECT_EQ(p_->frame(), 8);
+  EXPECT_EQ(p_->selected(), "M11");
+}
+
+TEST_F(Review, AnEditMakesItStaleAndTheGapShows) {
+  p_->Select("M05");
+  ASSERT_EQ(EnterAndWait(), "");
+  EXPECT_FALSE(Panel()->stale());
+  EXPECT_EQ(Panel()->plotted_gaps(), 0);
+  // Delete M05 in every view at frames 3 and 4: a two-frame hole in its 3D track.
+  QTest::keyClick(window_.get(), Qt::Key_1, Qt::ControlModifier);
+  for (int f : {3, 4}) {
+    p_->SetFrame(f);
+    for (int v = 0; v < int(p_->layout().views.size()); ++v)
+      if (p_->At(v, "M05")) ASSERT_TRUE(p_->Delete(v, "M05", false)) << f << " " << v;
+  }
+  EXPECT_TRUE(Panel()->stale());
+  EXPECT_TRUE(Panel()->result_text().contains("tracks changed")) << Panel()->result_text().toStdString();
+  ASSERT_EQ(EnterAndWait(), "");
+  EXPECT_FALSE(Panel()->stale());
+  EXPECT_EQ(Panel()->plotted_marker(), "M05");
+  EXPECT_EQ(Panel()->plotted_gaps(), 1);
+  EXPECT_EQ(Panel()->plotted_stretches(), 2);
+  const auto plotted = Plotted(0);
+  EXPECT_EQ(plotted.count(3) + plotted.count(4), 0u);
+  EXPECT_EQ(plotted.count(2) + plotted.count(5), 2u);
 }
 
 }  // namespace

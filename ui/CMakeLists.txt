@@ -1,6 +1,6 @@
 # The Qt operator application (docs/gui.md): mirrorcap_ui (presenter, widgets, main window) and
 # build/mirrorcap-gui. Built when MIRRORCAP_BUILD_GUI is on (Qt 6 Widgets found).
-find_package(Qt6 REQUIRED COMPONENTS Widgets)
+find_package(Qt6 REQUIRED COMPONENTS Widgets Charts)
 
 add_library(mirrorcap_ui STATIC
   include/mirrorcap/ui/presenter.h
@@ -29,11 +29,16 @@ add_library(mirrorcap_ui STATIC
   src/ui_text.h
   src/calibrate_panel.cc
   src/rig_sketch.cc
+  src/orbit_projection.h
+  include/mirrorcap/ui/marker_cloud_view.h
+  include/mirrorcap/ui/review_panel.h
+  src/marker_cloud_view.cc
+  src/review_panel.cc
 )
 set_target_properties(mirrorcap_ui PROPERTIES AUTOMOC ON)
 target_include_directories(mirrorcap_ui PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(mirrorcap_ui
-  PUBLIC Qt6::Widgets mirrorcap_jobs mirrorcap_tracking mirrorcap_capture mirrorcap_calib
+  PUBLIC Qt6::Widgets Qt6::Charts mirrorcap_jobs mirrorcap_tracking mirrorcap_capture mirrorcap_calib
   PRIVATE mirrorcap_trajectories opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(mirrorcap_ui PRIVATE MIRRORCAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # Capture mode needs the live module (V4L2/libcamera); without it the ui builds without the panel.

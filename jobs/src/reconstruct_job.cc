@@ -31,11 +31,11 @@ void RequireNotSessionInput(const fs::path& out, const fs::path& session_dir,
           out.string() + " is the session folder itself");
 }
 
-ReconstructJobSummary RunReconstructJob(const ReconstructJobOptions& o, JobContext& ctx) {
+namespace {
+
+// Loads the session and reconstructs it with the job's options; failed if nothing measured.
+ReconstructJobSummary ReconstructSession(const ReconstructJobOptions& o, JobContext& ctx) {
   std::string why;
-  Require(o.Check(&why), "reconstruct", why);
-  ExportFormatFromPath(o.out);  // a bad extension fails before any work
-  RequireNotSessionInput(o.out, o.session, "--out");
   ReconstructOptions options;
   options.head_markers = ParseFrameSpec(o.frame, "--frame");
   options.smooth_hz = o.smooth_hz;
@@ -52,12 +52,31 @@ ReconstructJobSummary RunReconstructJob(const ReconstructJobOptions& o, JobConte
   if (!sum.result.IsUsable()) {
     sum.termination = JobTermination::kFailed;
     sum.message = sum.result.message + "; nothing written";
-    return sum;
+  } else {
+    sum.message = sum.result.message;
   }
+  return sum;
+}
+
+}  // namespace
+
+ReconstructJobSummary RunReconstructJob(const ReconstructJobOptions& o, JobContext& ctx) {
+  std::string why;
+  Require(o.Check(&why), "reconstruct", why);
+  ExportFormatFromPath(o.out);  // a bad extension fails before any work
+  RequireNotSessionInput(o.out, o.session, "--out");
+  ReconstructJobSummary sum = ReconstructSession(o, ctx);
+  if (!sum.IsUsable()) return sum;
   ctx.BeginStage("export", 1);
   WriteTrajectories(o.out, sum.result.trajectories);
   ctx.Advance(1);
-  sum.message = sum.result.message;
+  return sum;
+}
+
+ReconstructJobSummary RunReconstructReviewJob(const ReconstructJobOptions& o, JobContext& ctx) {
+  Require(!o.session.empty(), "reconstruct", "--session: empty");
+  ReconstructJobSummary sum = ReconstructSession(o, ctx);
+  if (!sum.IsUsable()) sum.message = sum.result.message;
   return sum;
 }
 

@@ -27,6 +27,7 @@
 #include "mirrorcap/ui/details_panel.h"
 #include "mirrorcap/ui/export_panel.h"
 #include "mirrorcap/ui/main_window.h"
+#include "mirrorcap/ui/review_panel.h"
 #include "mirrorcap/ui/presenter.h"
 #include "mirrorcap/ui/widgets.h"
 
@@ -142,7 +143,7 @@ int main(int argc, char** argv) {
     // Exports and detail computations started by the actions: their result is the picture.
     WaitFor([&] {
       return !window.details_panel()->running() && !window.export_panel()->running() &&
-             !window.calibrate_panel()->running();
+             !window.calibrate_panel()->running() && !window.review_panel()->running();
     }, 60000);
     Pump(delay_ms > 0 ? 700 : 200);
     // A dialog over the window (the new-take dialog) is what the screen shows: grab it.

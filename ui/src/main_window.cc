@@ -46,6 +46,7 @@
 
 #include "mirrorcap/jobs/track_job.h"
 #include "mirrorcap/ui/calibrate_panel.h"
+#include "mirrorcap/ui/review_panel.h"
 #ifdef MIRRORCAP_UI_HAS_LIVE
 #include "mirrorcap/ui/capture_panel.h"
 #endif
@@ -126,6 +127,14 @@ MainWindow::MainWindow(QWidget* parent) : QMainWindow(parent) {
   stack_->addWidget(layout_);
   export_ = new ExportPanel(presenter_, stack_);
   stack_->addWidget(export_);
+  review_ = new ReviewPanel(presenter_, stack_);
+  stack_->addWidget(review_);
+  // A point or a plot clicked in the 3D review: correct it there.
+  connect(review_, &ReviewPanel::jumpRequested, this, [this](int frame, const QString& marker) {
+    presenter_->SetFrame(frame);
+    if (!marker.isEmpty()) presenter_->Select(marker.toStdString());
+    SetMode(Mode::kCorrect);
+  });
   calibrate_ = new CalibratePanel(stack_);
   stack_->addWidget(calibrate_);
   connect(calibrate_, &CalibratePanel::calibrationFinished, this, [this](const QString& error) {
@@ -450,6 +459,7 @@ void MainWindow::BuildActions() {
       {"mode_layout", [this] { SetMode(Mode::kLayout); }},
       {"mode_export", [this] { SetMode(Mode::kExport); }},
       {"mode_calibrate", [this] { SetMode(Mode::kCalibrate); }},
+      {"mode_review", [this] { SetMode(Mode::kReview); }},
       {"mode_capture", [this] { SetMode(Mode::kCapture); }},
       {"compute_details",
        [this] {
@@ -517,6 +527,7 @@ void MainWindow::BuildActions() {
   const std::pair<const char*, QString> mode_buttons[] = {{"mode_capture", tr("Capture")},
                                                           {"mode_calibrate", tr("Calibrate")},
                                                           {"mode_correct", tr("Correct")},
+                                                          {"mode_review", tr("3D")},
                                                           {"mode_details", tr("Details")},
                                                           {"mode_layout", tr("Layout")},
                                                           {"mode_export", tr("Export")}};
@@ -547,14 +558,15 @@ void MainWindow::BuildActions() {
 }
 
 void MainWindow::UpdateModeActions() {
-  for (const char* id : {"mode_details", "mode_layout", "mode_export"})
+  for (const char* id : {"mode_review", "mode_details", "mode_layout", "mode_export"})
     actions_[id]->setEnabled(presenter_->IsOpen());
   actions_["mode_capture"]->setEnabled(capture_ != nullptr);
   if (!capture_) actions_["mode_capture"]->setToolTip(tr("capture needs the live module (V4L2, libcamera)"));
 }
 
 bool MainWindow::SetMode(Mode mode) {
-  const bool needs_session = mode == Mode::kDetails || mode == Mode::kLayout || mode == Mode::kExport;
+  const bool needs_session = mode == Mode::kDetails || mode == Mode::kLayout ||
+                             mode == Mode::kExport || mode == Mode::kReview;
   if (needs_session && !presenter_->IsOpen()) return false;
   if (mode == Mode::kCapture && !capture_) return false;
   mode_ = mode;
@@ -562,6 +574,7 @@ bool MainWindow::SetMode(Mode mode) {
                   : mode == Mode::kDetails   ? static_cast<QWidget*>(details_)
                   : mode == Mode::kLayout    ? static_cast<QWidget*>(layout_)
                   : mode == Mode::kCalibrate ? static_cast<QWidget*>(calibrate_)
+                  : mode == Mode::kReview    ? static_cast<QWidget*>(review_)
                   : mode == Mode::kCapture   ? static_cast<QWidget*>(capture_)
                   : presenter_->IsOpen()     ? workspace_
                                              : start_page_;
@@ -570,6 +583,7 @@ bool MainWindow::SetMode(Mode mode) {
            : mode == Mode::kDetails   ? "mode_details"
            : mode == Mode::kLayout    ? "mode_layout"
            : mode == Mode::kCalibrate ? "mode_calibrate"
+           : mode == Mode::kReview    ? "mode_review"
            : mode == Mode::kCapture   ? "mode_capture"
                                       : "mode_correct"]
       ->setChecked(true);
@@ -581,6 +595,7 @@ bool MainWindow::SetMode(Mode mode) {
       actions_[id]->setEnabled(workspace || id == "cancel");
   if (help_->isVisible() && !workspace) help_->hide();
   if (!workspace) page->setFocus();
+  if (mode == Mode::kReview) review_->Entered();  // brings a stale result up to date
   UpdateTitle();
   return true;
 }
@@ -785,6 +800,7 @@ void MainWindow::UpdateTitle() {
                        : mode_ == Mode::kDetails   ? tr(" — expression details")
                        : mode_ == Mode::kLayout    ? tr(" — layout")
                        : mode_ == Mode::kCalibrate ? tr(" — calibration")
+                       : mode_ == Mode::kReview    ? tr(" — 3D review")
                        : mode_ == Mode::kCapture   ? tr(" — capture")
                                                    : QString();
   if (!presenter_->IsOpen()) {

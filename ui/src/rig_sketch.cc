@@ -15,6 +15,7 @@
 
 #include "mirrorcap/calib/calibration.h"
 #include "mirrorcap/calib/target.h"
+#include "orbit_projection.h"
 #include "ui_text.h"
 
 namespace mirrorcap::ui {
@@ -42,7 +43,7 @@ struct RigSketch::Scene {
   double extent = 1;        // largest distance from `centre`, mm
 };
 
-RigSketch::RigSketch(QWidget* parent) : QWidget(parent) {
+RigSketch::RigSketch(QWidget* parent) : QWidget(parent), view_(std::make_unique<OrbitView>()) {
   setObjectName("rig_sketch");
   setMinimumSize(200, 160);
   setToolTip(tr("The calibrated rig: camera, mirror planes, virtual cameras and the boards used.\n"
@@ -127,10 +128,14 @@ bool RigSketch::has_rig() const { return scene_ != nullptr; }
 int RigSketch::mirrors_drawn() const { return scene_ ? int(scene_->mirrors.size()) : 0; }
 int RigSketch::boards_drawn() const { return scene_ ? int(scene_->boards.size()) : 0; }
 
+double RigSketch::yaw_deg() const { return view_->yaw_deg; }
+double RigSketch::pitch_deg() const { return view_->pitch_deg; }
+double RigSketch::zoom() const { return view_->zoom; }
+
 void RigSketch::SetView(double yaw_deg, double pitch_deg, double zoom) {
-  yaw_deg_ = std::remainder(yaw_deg, 360.0);
-  pitch_deg_ = std::clamp(pitch_deg, -89.0, 89.0);
-  zoom_ = std::clamp(zoom, 0.2, 8.0);
+  *view_ = OrbitView{};
+  view_->Turn(yaw_deg, pitch_deg);
+  view_->Zoom(zoom);
   update();
 }
 
@@ -146,41 +151,14 @@ void RigSketch::paintEvent(QPaintEvent*) {
     return;
   }
   const Scene& s = *scene_;
-  // Orbit about the scene centre: tilt, then turn, seen from a distance that fits everything.
-  const double rad = M_PI / 180;
-  const Eigen::Matrix3d view =
-      (Eigen::AngleAxisd(-pitch_deg_ * rad, Eigen::Vector3d::UnitX()) *
-       Eigen::AngleAxisd(yaw_deg_ * rad, Eigen::Vector3d::UnitY()))
-          .toRotationMatrix();
-  const double eye = 3.0 * s.extent;
-  // Framed to fit what is drawn from this point of view (90 % of the widget at zoom 1),
-  // centred on it.
-  double lo_x = 1e30, hi_x = -1e30, lo_y = 1e30, hi_y = -1e30;
-  auto fit = [&](const Eigen::Vector3d& x) {
-    const Eigen::Vector3d c = view * (x - s.centre);
-    const double z = c.z() + eye;
-    if (z < 0.05 * eye) return;
-    lo_x = std::min(lo_x, c.x() / z), hi_x = std::max(hi_x, c.x() / z);
-    lo_y = std::min(lo_y, c.y() / z), hi_y = std::max(hi_y, c.y() / z);
-  };
+  std::vector<Eigen::Vector3d> drawn;
   for (const auto& c : s.cameras) {
-    fit(c.centre);
-    for (const auto& x : c.image) fit(x);
+    drawn.push_back(c.centre);
+    drawn.insert(drawn.end(), c.image.begin(), c.image.end());
   }
-  for (const auto& m : s.mirrors)
-    for (const auto& x : m.rect) fit(x);
-  for (const auto& b : s.boards)
-    for (const auto& x : b) fit(x);
-  const double span_x = std::max(1e-9, hi_x - lo_x), span_y = std::max(1e-9, hi_y - lo_y);
-  const double focal = 0.9 * zoom_ * std::min((width() - 80) / span_x, (height() - 40) / span_y);
-  const QPointF mid = QPointF(width() / 2.0, height() / 2.0) -
-                      focal * QPointF((lo_x + hi_x) / 2, (lo_y + hi_y) / 2);
-  auto project = [&](const Eigen::Vector3d& x) -> std::optional<QPointF> {
-    const Eigen::Vector3d c = view * (x - s.centre);
-    const double z = c.z() + eye;
-    if (z < 0.05 * eye) return std::nullopt;
-    return mid + QPointF(focal * c.x() / z, focal * c.y() / z);
-  };
+  for (const auto& m : s.mirrors) drawn.insert(drawn.end(), m.rect.begin(), m.rect.end());
+  for (const auto& b : s.boards) drawn.insert(drawn.end(), b.begin(), b.end());
+  const OrbitProjection project(*view_, size(), s.centre, s.extent, drawn);
   auto polygon = [&](const Quad& q, const QPen& pen, const QBrush& brush) {
     QPolygonF poly;
     for (const auto& x : q) {
@@ -236,13 +214,15 @@ void RigSketch::mouseMoveEvent(QMouseEvent* e) {
   if (!(e->buttons() & Qt::LeftButton)) return;
   const QPoint now = e->position().toPoint(), d = now - drag_from_;
   drag_from_ = now;
-  SetView(yaw_deg_ + 0.4 * d.x(), pitch_deg_ + 0.4 * d.y(), zoom_);
+  view_->Turn(0.4 * d.x(), 0.4 * d.y());
+  update();
 }
 
 void RigSketch::mouseDoubleClickEvent(QMouseEvent*) { ResetView(); }
 
 void RigSketch::wheelEvent(QWheelEvent* e) {
-  SetView(yaw_deg_, pitch_deg_, zoom_ * std::pow(1.0015, e->angleDelta().y()));
+  view_->Zoom(std::pow(1.0015, e->angleDelta().y()));
+  update();
 }
 
 }  // namespace mirrorcap::ui

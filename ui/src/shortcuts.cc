@@ -60,6 +60,7 @@ const std::vector<ShortcutSpec>& ShortcutTable() {
       {"mode_export", "window", "Mode", "export trajectories, ratio images, normal maps",
        {"Ctrl+4"}},
       {"mode_calibrate", "window", "Mode", "calibration: board take -> rig.json", {"Ctrl+5"}},
+      {"mode_review", "window", "Mode", "3D review of the markers and their plots", {"Ctrl+7"}},
       {"mode_capture", "window", "Mode", "capture: camera preview and recording", {"Ctrl+6"}},
       {"compute_details", "window", "Mode", "(details) compute this frame",
        {"Ctrl+Return"}},

@@ -28,6 +28,10 @@ struct ReconstructJobSummary : JobResult {
 // Stages: "load", "reconstruct", "export". Writes `out` atomically, only when usable.
 ReconstructJobSummary RunReconstructJob(const ReconstructJobOptions& options,
                                         JobContext& context);
+// The same reconstruction with nothing written (the GUI's 3D review): `out` is ignored.
+// Stages: "load", "reconstruct"; failed (with the reason) when no point could be measured.
+ReconstructJobSummary RunReconstructReviewJob(const ReconstructJobOptions& options,
+                                              JobContext& context);
 
 // Throws InputError when `out` is a file the session reads (tracks2d.csv, session.json, ...)
 // or its input, so that no export overwrites its own input.

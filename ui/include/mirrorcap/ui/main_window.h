@@ -1,12 +1,12 @@
 #pragma once
 // The operator application's main window: a start page (open a session, recent sessions, the
 // bundled example) and, once a session is open, its modes: the correction workspace (three
-// view panes, the marker table, the timeline, the history, the re-track progress), expression
-// details (details_panel.h), the layout editor (layout_panel.h) and export (export_panel.h),
-// switched from the mode bar or Ctrl+1..4. Calibration (calibrate_panel.h, Ctrl+5) and capture
-// (capture_panel.h, Ctrl+6; built with the live module) come before a session and need none:
-// a recorded take opens in the new-session dialog, a calibrated rig is offered there.
-// Every action comes from the shortcut table
+// view panes, the marker table, the timeline, the history, the re-track progress), the 3D
+// review (review_panel.h), expression details (details_panel.h), the layout editor
+// (layout_panel.h) and export (export_panel.h), switched from the mode bar or Ctrl+1..4, 7.
+// Calibration (calibrate_panel.h, Ctrl+5) and capture (capture_panel.h, Ctrl+6; built with the
+// live module) come before a session and need none: a recorded take opens in the new-session
+// dialog, a calibrated rig is offered there. Every action comes from the shortcut table
 // (shortcuts.h); the presenter (presenter.h) does the work. Thread-safety: GUI thread only.
 
 #include <map>
@@ -35,6 +35,7 @@ class DetailsPanel;
 class ExportPanel;
 class HelpOverlay;
 class LayoutPanel;
+class ReviewPanel;
 class NewSessionDialog;
 class HistoryModel;
 class MarkerTableModel;
@@ -72,10 +73,11 @@ class MainWindow : public QMainWindow {
   // need none. Outside the workspace its correction, selection and re-track actions are
   // disabled; frame navigation stays. False for a session mode when no session is open, and
   // for capture without the live module.
-  enum class Mode { kCorrect, kDetails, kLayout, kExport, kCalibrate, kCapture };
+  enum class Mode { kCorrect, kDetails, kLayout, kExport, kCalibrate, kCapture, kReview };
   bool SetMode(Mode mode);
   Mode mode() const { return mode_; }
   CalibratePanel* calibrate_panel() const { return calibrate_; }
+  ReviewPanel* review_panel() const { return review_; }
   CapturePanel* capture_panel() const { return capture_; }  // null without the live module
   ExportPanel* export_panel() const { return export_; }
   DetailsPanel* details_panel() const { return details_; }
@@ -151,6 +153,7 @@ class MainWindow : public QMainWindow {
   DetailsPanel* details_ = nullptr;
   LayoutPanel* layout_ = nullptr;
   CalibratePanel* calibrate_ = nullptr;
+  ReviewPanel* review_ = nullptr;
   CapturePanel* capture_ = nullptr;
   QString last_rig_;  // the rig.json the calibration mode last wrote (offered for new sessions)
   QToolBar* mode_bar_ = nullptr;

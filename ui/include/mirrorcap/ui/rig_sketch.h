@@ -17,6 +17,8 @@ struct TargetSpec;
 
 namespace mirrorcap::ui {
 
+struct OrbitView;
+
 class RigSketch : public QWidget {
   Q_OBJECT
  public:
@@ -31,9 +33,9 @@ class RigSketch : public QWidget {
   int boards_drawn() const;
 
   // The point of view: turn about the vertical axis and tilt, degrees; zoom 1 = all in view.
-  double yaw_deg() const { return yaw_deg_; }
-  double pitch_deg() const { return pitch_deg_; }
-  double zoom() const { return zoom_; }
+  double yaw_deg() const;
+  double pitch_deg() const;
+  double zoom() const;
   void SetView(double yaw_deg, double pitch_deg, double zoom);
   void ResetView();
 
@@ -50,7 +52,7 @@ class RigSketch : public QWidget {
  private:
   struct Scene;  // rig_sketch.cc: the geometry in camera-frame mm
   std::unique_ptr<Scene> scene_;
-  double yaw_deg_ = 0, pitch_deg_ = 0, zoom_ = 1;
+  std::unique_ptr<OrbitView> view_;  // orbit_projection.h
   QPoint drag_from_;
 };
 
