@@ -31,6 +31,9 @@
 #include "live_test_util.h"
 #include "mirrorcap/capture/frame_source.h"
 #include "mirrorcap/ui/capture_panel.h"
+#include "mirrorcap/ui/main_window.h"
+#include "mirrorcap/ui/new_session_dialog.h"
+#include "mirrorcap/ui/presenter.h"
 #include "ui_test_util.h"
 
 namespace fs = std::filesystem;
@@ -381,6 +384,58 @@ TEST_F(Capture, BadMarkerColourAndLayoutAreNamed) {
       << panel_->layout_text().toStdString();
   EXPECT_TRUE(QTest::qWaitFor([&] { return panel_->preview_frames() >= 5; }, 10000));
   EXPECT_TRUE(panel_->detection_counts().empty());
+}
+
+// In the window: capture mode (Ctrl+6) records a take, the take goes to the new-session
+// dialog, and once tracked it opens in the correction workspace.
+TEST_F(Capture, RecordedTakeOpensInTheCorrectionWorkspace) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "YUYV"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", FaceFrames()},
+                          {"FAKE_V4L2_NO_AUTO", "1"}});
+  MainWindow window;
+  window.resize(1600, 960);
+  window.show();
+  ASSERT_TRUE(QTest::qWaitForWindowExposed(&window));
+  window.activateWindow();
+  QTest::keyClick(&window, Qt::Key_6, Qt::ControlModifier);
+  ASSERT_EQ(window.mode(), MainWindow::Mode::kCapture);
+  CapturePanel* panel = window.capture_panel();
+  ASSERT_NE(panel, nullptr);
+  ASSERT_TRUE(panel->isVisible());
+  auto* device = Child<QComboBox>(panel, "capture_device");
+  const int i = device->findData(QString(live_test::kFakeDevice));
+  ASSERT_GE(i, 0);  // enumerated when the mode was first shown
+  device->setCurrentIndex(i);
+  const fs::path out = live_test::TempDir("ui_capture_window") / "take.mkv";
+  auto* out_edit = Child<QLineEdit>(panel, "capture_out");
+  out_edit->setText(QString::fromStdString(out.string()));
+  // 0.4 s: the fixture's 12 frames once (the emulation cycles them: the jump back to frame 0
+  // would be a sudden motion for the tracker).
+  Child<QDoubleSpinBox>(panel, "capture_seconds")->setValue(0.4);
+  QTest::mouseClick(Child<QPushButton>(panel, "capture_record"), Qt::LeftButton);
+  ASSERT_TRUE(panel->recording()) << panel->status_text().toStdString();
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel->recording(); }, 20000));
+  const int frames = OpenReplay(out)->FrameCount();
+  EXPECT_NEAR(frames, 12, 1);
+
+  NewSessionDialog* dialog = nullptr;
+  ASSERT_TRUE(QTest::qWaitFor([&] {
+    dialog = window.findChild<NewSessionDialog*>("new_session_dialog");
+    return dialog && dialog->isVisible();
+  }, 3000)) << "no new-session dialog after the take";
+  EXPECT_EQ(dialog->take(), QString::fromStdString(out.string()));
+  dialog->layout_edit()->setText(QString::fromStdString(kFaceTake + "/layout.json"));
+  dialog->rig_edit()->setText(QString::fromStdString(kFaceTake + "/rig_truth.json"));
+  ASSERT_TRUE(dialog->ok_button()->isEnabled());
+  QSignalSpy tracked(&window, &MainWindow::trackJobFinished);
+  QTest::mouseClick(dialog->ok_button(), Qt::LeftButton);
+  ASSERT_TRUE(tracked.wait(60000));
+  EXPECT_EQ(tracked.at(0).at(0).toString().toStdString(), "");
+  ASSERT_TRUE(window.presenter()->IsOpen());
+  EXPECT_EQ(window.mode(), MainWindow::Mode::kCorrect);
+  EXPECT_EQ(window.presenter()->LastFrame(), frames - 1);
+  // The take is the fixture's frames, losslessly (YUYV in ffvhuff): every marker is found.
+  EXPECT_EQ(window.presenter()->labels().size(), 60u);
 }
 
 int main(int argc, char** argv) {
