@@ -434,7 +434,7 @@ TEST_F(Capture, RecordedTakeOpensInTheCorrectionWorkspace) {
   ASSERT_TRUE(window.presenter()->IsOpen());
   EXPECT_EQ(window.mode(), MainWindow::Mode::kCorrect);
   EXPECT_EQ(window.presenter()->LastFrame(), frames - 1);
-  // The take is the fixture's frames, losslessly (YUYV in ffvhuff): every marker is found.
+  // The camera's YUYV frames stored losslessly (ffvhuff): every marker is found.
   EXPECT_EQ(window.presenter()->labels().size(), 60u);
 }
 
