@@ -52,7 +52,9 @@ class CapturePanel : public QWidget {
   // the form is invalid or a take is running. The take ends at the time limit, on Stop, or
   // when the camera goes away.
   bool StartRecording();
-  void StopRecording();  // ends the take normally (the file is finalised)
+  // Ends the take; the file is finalised. An open-ended take ends normally; one with a time
+  // limit is interrupted (take.json marks it incomplete), as Ctrl-C in `mirrorcap record`.
+  void StopRecording();
 
   bool previewing() const;
   bool recording() const;
