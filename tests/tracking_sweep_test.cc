@@ -10,7 +10,8 @@
 // Size: MIRRORCAP_SWEEP_RIGS (default 20), MIRRORCAP_SWEEP_FRAMES (default 14),
 // MIRRORCAP_SWEEP_SEED (default 15), MIRRORCAP_SWEEP_SUPERSAMPLE (default 2) — the nightly
 // variant is e.g. MIRRORCAP_SWEEP_RIGS=60 MIRRORCAP_SWEEP_FRAMES=36.
-// MIRRORCAP_SWEEP_DIAG=1 prints every wrong trusted row and every far 3D point.
+// MIRRORCAP_SWEEP_DIAG=1 prints every wrong trusted row and every far 3D point;
+// MIRRORCAP_SWEEP_ONLY=3,12 runs those rigs alone, MIRRORCAP_SWEEP_LOSSY=0 no lossy copies.
 
 #include <algorithm>
 #include <cmath>
@@ -20,6 +21,7 @@
 #include <map>
 #include <random>
 #include <set>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -240,6 +242,21 @@ RunFigures Score(const std::string& name, const sim::FaceTake& take, const Track
   fig.labels = static_cast<int>(tracks.Markers().size());
   for (int k = 0; k < nm; ++k) fig.max_labels_per_marker = std::max(fig.max_labels_per_marker, labels_of[k]);
 
+  // MIRRORCAP_SWEEP_DIAG_LABEL=M000: every row of that label, with the marker it sits on.
+  if (const char* dl = std::getenv("MIRRORCAP_SWEEP_DIAG_LABEL"))
+    for (const Observation& o : tracks.All()) {
+      if (o.marker != dl) continue;
+      const int rv = take.rig.rig.ViewIndex(o.view);
+      const auto& ms = take.frames.at(o.frame).markers;
+      int on = -1;
+      double on_d = 1e9;
+      for (int j = 0; j < nm && HasPosition(o.status); ++j) {
+        const double dj = std::hypot(o.u_px - ms[j].views[rv].center_px.x, o.v_px - ms[j].views[rv].center_px.y);
+        if (dj < on_d) on_d = dj, on = j;
+      }
+      std::printf("[ label   ] %s frame %d %s %s at (%.1f, %.1f): marker %d at %.1f px\n", dl, o.frame,
+                  o.view.c_str(), TrackStatusName(o.status), o.u_px, o.v_px, on, on_d);
+    }
   // 2D: recall, error, wrong rows.
   std::vector<bool> seen(nm, false);
   for (const std::string& vn : tracks.Views()) {
@@ -262,9 +279,21 @@ RunFigures Score(const std::string& name, const sim::FaceTake& take, const Track
         if (IsObserved(o->status)) {
           if (d > 1.5) {
             ++fig.wrong_trusted;
-            if (Diag())
-              std::printf("[ diag    ] %s: wrong trusted frame %d view %s label %s %.1f px off\n",
-                          name.c_str(), f, vn.c_str(), label.c_str(), std::min(d, 999.0));
+            if (Diag()) {
+              // Which marker the row sits on instead (if any), and whether that one is seen.
+              int on = -1;
+              double on_d = 1e9;
+              for (int j = 0; j < nm; ++j) {
+                const double dj = std::hypot(o->u_px - ms[j].views[rv].center_px.x,
+                                             o->v_px - ms[j].views[rv].center_px.y);
+                if (dj < on_d) on_d = dj, on = j;
+              }
+              std::printf("[ diag    ] %s: wrong trusted frame %d view %s label %s (owner %d) %.1f px "
+                          "off, %s, nearest marker %d at %.1f px (visibility %d)\n",
+                          name.c_str(), f, vn.c_str(), label.c_str(), k, std::min(d, 999.0),
+                          TrackStatusName(o->status), on, on_d,
+                          on >= 0 ? int(ms[on].views[rv].visibility) : -1);
+            }
           } else if (ms[k].views[rv].visibility == sim::MarkerVisibility::kVisible) {
             covered[k] = true;
             fig.err_px.push_back(d);
@@ -384,12 +413,23 @@ const Sweep& RunSweep() {
   const int frames = EnvInt("MIRRORCAP_SWEEP_FRAMES", 14);
     const unsigned seed = static_cast<unsigned>(EnvInt("MIRRORCAP_SWEEP_SEED", 15));
     const int supersample = EnvInt("MIRRORCAP_SWEEP_SUPERSAMPLE", 2);
+    // For measuring: MIRRORCAP_SWEEP_ONLY=3,12 runs those rigs alone, MIRRORCAP_SWEEP_LOSSY=0
+    // skips the lossy copies.
+    std::set<int> only;
+    if (const char* o = std::getenv("MIRRORCAP_SWEEP_ONLY"))
+      for (std::stringstream in(o); in.good();) {
+        int k;
+        if (in >> k) only.insert(k);
+        in.ignore(1);
+      }
+    const bool lossy = EnvInt("MIRRORCAP_SWEEP_LOSSY", 1) != 0;
     for (int i = 0; i < rigs; ++i) {
+      if (!only.empty() && !only.count(i)) continue;
       const SweepRig r = DrawRig(seed, i, frames, supersample);
       std::printf("[ rig     ] %s, H.264 crf %d, MJPEG q %d\n", r.name.c_str(), r.h264_crf, r.mjpeg_q);
       const sim::FaceTake take = sim::RenderFaceTake(r.rig, r.render, r.face);
       s.lossless.push_back(TrackAndScore(r.name, take, take.images, r.color));
-      if (!HaveFfmpeg()) continue;
+      if (!lossy || !HaveFfmpeg()) continue;
       const auto h264 = LossyCopy(take.images,
                                   "-c:v libx264 -preset veryfast -pix_fmt yuv420p -crf " +
                                       std::to_string(r.h264_crf), ".mp4");
@@ -479,13 +519,13 @@ double Worst(const std::vector<RunFigures>& runs, Fn fn, bool higher_is_worse = 
 
 }  // namespace
 
-// Today's worst figures of the default sweep (with the take's 3D review; docs/tracking.md),
-// with a margin: bounds that the figures must not get worse than. Worst rig as rendered:
-// recall 71.4 %, 80 wrong trusted rows, 22 far 3D points; H.264 copies 338 wrong trusted
-// rows, MJPEG copies 144.
-constexpr double kRecallBound = 0.68;
-constexpr double kWrongBound = 90, kFarBound = 25;
-constexpr double kH264WrongBound = 375, kMjpegWrongBound = 160;
+// Today's worst figures of the default sweep (with the take's 3D review and the first-frames
+// flow; docs/tracking.md), with a margin: bounds that the figures must not get worse than.
+// Worst rig as rendered: recall 84.2 %, 38 wrong trusted rows, 10 far 3D points; H.264 copies
+// 331 wrong trusted rows, MJPEG copies 103.
+constexpr double kRecallBound = 0.81;
+constexpr double kWrongBound = 45, kFarBound = 14;
+constexpr double kH264WrongBound = 360, kMjpegWrongBound = 120;
 
 // What the sweep holds on its worst rig today (20 rigs, 14 frames, seed 15; the figures in
 // docs/tracking.md). The goals already met are asserted as goals; the others at today's worst
@@ -514,6 +554,7 @@ TEST(RigSweep, WorstRig) {
   // The bounds are the default sweep's; another size or seed has another worst rig.
   for (const char* v : {"MIRRORCAP_SWEEP_RIGS", "MIRRORCAP_SWEEP_FRAMES", "MIRRORCAP_SWEEP_SEED",
                         "MIRRORCAP_SWEEP_SUPERSAMPLE", "MIRRORCAP_SWEEP_REVIEW",
+                        "MIRRORCAP_SWEEP_ONLY", "MIRRORCAP_SWEEP_LOSSY",
                         "MIRRORCAP_SWEEP_SURFACE_TOL_MM", "MIRRORCAP_SWEEP_OFFSET_TOL_MM",
                         "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX"})
     if (std::getenv(v)) GTEST_SKIP() << v << " set: the bounds are the default sweep's";

@@ -488,6 +488,7 @@ struct Tracker::Impl {
   std::vector<int> HoldFixed(int v, ViewDetections& vd, int frame, Tracks2D* tracks,
                              std::vector<char>& wrote);
   void Predict(int v, ViewRows& r) const;
+  void FlowWithoutVelocity(int v, ViewRows& r);
   bool SuddenMotion(int v, const ViewDetections& vd, const ViewRows& r) const;
   void FlowReassign(int v, ViewDetections& vd, ViewRows& r);
   void FlagAmbiguous(const ViewDetections& vd, ViewRows& r) const;
@@ -711,6 +712,7 @@ void Tracker::Impl::TrackView(int v, const std::vector<Detection>& D, int frame,
   r.rows = HoldFixed(v, vd, frame, tracks, wrote);
   r.nr = static_cast<int>(r.rows.size());
   Predict(v, r);
+  FlowWithoutVelocity(v, r);
   std::vector<int> all(r.nr);
   for (int i = 0; i < r.nr; ++i) all[i] = i;
   r.match = vd.Assign(r.pred, r.gate, all);
@@ -764,6 +766,43 @@ void Tracker::Impl::Predict(int v, ViewRows& r) const {
     pred[i] = s.pos + (s.vel_valid ? s.vel : cv::Point2d(0, 0));
     const double speed = s.vel_valid ? std::hypot(s.vel.x, s.vel.y) : 0.0;
     gate[i] = std::min(opt.max_gate_px, opt.gate_px + opt.gate_speed_factor * speed);
+  }
+}
+
+// 2b. Rows with no velocity yet (the first frame after the neutral one, after a gap) are
+// predicted by optical flow: standing still is a poor guess when the head already moves, and
+// with markers 10 px apart a motion of half that lands the nearest-neighbour assignment on the
+// neighbouring dot (seen on the sweep's dense rigs: labels hopping between neighbours over the
+// first frames of a head turn).
+void Tracker::Impl::FlowWithoutVelocity(int v, ViewRows& r) {
+  std::vector<int> rows;
+  std::vector<cv::Point2d> from;
+  for (int i = 0; i < r.nr; ++i)
+    if (!st[v][r.rows[i]].vel_valid) rows.push_back(i), from.push_back(st[v][r.rows[i]].pos);
+  if (rows.empty()) return;
+  const auto flow = Flow(from);
+  // A row's own flow can lock onto a neighbouring dot; the motion of the face is smooth, so
+  // each row moves by the median flow of its nearest rows (itself included).
+  std::vector<int> ok;
+  for (size_t k = 0; k < rows.size(); ++k)
+    if (flow[k]) ok.push_back(static_cast<int>(k));
+  if (ok.empty()) return;
+  constexpr size_t kNeighbours = 7;
+  std::vector<std::pair<double, int>> near;
+  std::vector<double> dx, dy;
+  for (size_t k = 0; k < rows.size(); ++k) {
+    near.clear();
+    for (int j : ok) near.push_back({Dist(from[k], from[j]), j});
+    const size_t n = std::min(kNeighbours, near.size());
+    std::partial_sort(near.begin(), near.begin() + n, near.end());
+    dx.clear(), dy.clear();
+    for (size_t i = 0; i < n; ++i) {
+      const int j = near[i].second;
+      dx.push_back(flow[j]->x - from[j].x), dy.push_back(flow[j]->y - from[j].y);
+    }
+    std::nth_element(dx.begin(), dx.begin() + n / 2, dx.end());
+    std::nth_element(dy.begin(), dy.begin() + n / 2, dy.end());
+    r.pred[rows[k]] = from[k] + cv::Point2d(dx[n / 2], dy[n / 2]);
   }
 }
 
