@@ -466,6 +466,90 @@ TEST_F(Layout, EditsThePolygonsAndSavesALayoutTheCliAccepts) {
   EXPECT_TRUE(Canvas()->layout().views[0].polygon == original.views[0].polygon);
 }
 
+// The layout editor with no session: a take opened in it (the step before tracking), the
+// three-view start, undo / redo by key, another frame, a saved layout the CLI accepts; a take
+// with a layout.json beside it starts from that one.
+class LayoutOnATake : public Layout {
+ protected:
+  void SetUp() override {
+    ui_test::App();
+    scratch_ = test_util::ScratchDir("ui_layout_on_a_take");
+    window_ = std::make_unique<MainWindow>();
+    window_->resize(1600, 960);
+    window_->show();
+    ASSERT_TRUE(QTest::qWaitForWindowExposed(window_.get()));
+    window_->activateWindow();
+    QApplication::processEvents();
+  }
+  static bool Same(const ViewLayout& a, const ViewLayout& b) {
+    if (a.views.size() != b.views.size()) return false;
+    for (size_t v = 0; v < a.views.size(); ++v)
+      if (a.views[v].name != b.views[v].name || a.views[v].mirror != b.views[v].mirror ||
+          a.views[v].polygon != b.views[v].polygon)
+        return false;
+    return true;
+  }
+};
+
+TEST_F(LayoutOnATake, DrawsATakesLayoutWithUndoAndSavesOneTheCliAccepts) {
+  QTest::keyClick(window_.get(), Qt::Key_3, Qt::ControlModifier);
+  QApplication::processEvents();
+  ASSERT_EQ(window_->mode(), MainWindow::Mode::kLayout);
+  EXPECT_TRUE(Panel()->status_text().contains("no frame")) << Panel()->status_text().toStdString();
+  const fs::path face = fs::path(MIRRORCAP_SOURCE_DIR) / "fixtures" / "data" / "face";
+  const fs::path take = scratch_ / "take";
+  fs::create_directories(take);
+  for (const char* f : {"frame_0000.png", "frame_0001.png", "frame_0002.png"}) fs::copy_file(face / f, take / f);
+  ASSERT_TRUE(Panel()->OpenTake(QString::fromStdString(take.string()))) << Panel()->status_text().toStdString();
+  QApplication::processEvents();
+  const ViewLayout start = Canvas()->layout();
+  ASSERT_EQ(start.views.size(), 3u);
+  EXPECT_EQ(start.views[1].name, "front");
+  EXPECT_TRUE(start.views[0].mirror && !start.views[1].mirror && start.views[2].mirror);
+  EXPECT_TRUE(Panel()->status_text().startsWith(QStringLiteral("✓"))) << Panel()->status_text().toStdString();
+  EXPECT_EQ(Panel()->findChild<QLineEdit*>("layout_out")->text().toStdString(), (take / "layout.json").string());
+  EXPECT_EQ(Panel()->undo_depth(), 0);
+
+  // Two edits: a drag (one step however many moves) and a mirror flag.
+  const QPoint from = At(1, 0);
+  Drag(from, from + QPoint(24, 12));
+  EXPECT_EQ(Panel()->undo_depth(), 1);
+  const ViewLayout dragged = Canvas()->layout();
+  EXPECT_FALSE(Same(dragged, start));
+  Click(Panel()->findChild<QCheckBox*>("mirror_1"));
+  EXPECT_TRUE(Canvas()->layout().views[1].mirror);
+  EXPECT_EQ(Panel()->undo_depth(), 2);
+  // Ctrl+Z twice: the start again, the check box too; Ctrl+Shift+Z: the drag again.
+  Key(Canvas(), Qt::Key_Z, Qt::ControlModifier);
+  Key(Canvas(), Qt::Key_Z, Qt::ControlModifier);
+  EXPECT_TRUE(Same(Canvas()->layout(), start));
+  EXPECT_FALSE(Panel()->findChild<QCheckBox*>("mirror_1")->isChecked());
+  EXPECT_EQ(Panel()->redo_depth(), 2);
+  Key(Canvas(), Qt::Key_Z, Qt::ControlModifier | Qt::ShiftModifier);
+  EXPECT_TRUE(Same(Canvas()->layout(), dragged));
+  EXPECT_EQ(Panel()->redo_depth(), 1);
+
+  // Another frame of the take under the same polygons.
+  ASSERT_TRUE(Panel()->ShowTakeFrame(2));
+  EXPECT_TRUE(Panel()->source_text().contains("frame 2 of 3")) << Panel()->source_text().toStdString();
+  EXPECT_TRUE(Same(Canvas()->layout(), dragged));
+
+  // Saved beside the take; the CLI splits the take with it.
+  QSignalSpy saved(Panel(), &LayoutPanel::saved);
+  QTest::mouseClick(Panel()->findChild<QPushButton*>("save_layout"), Qt::LeftButton);
+  ASSERT_EQ(saved.size(), 1) << Panel()->status_text().toStdString();
+  EXPECT_TRUE(Same(LoadLayout(take / "layout.json"), dragged));
+  const auto r = test_util::Shell(test_util::MirrorcapBinary() + " views --input " + take.string() +
+                                  " --layout " + (take / "layout.json").string() + " --frame 2 --out " +
+                                  (scratch_ / "views").string());
+  EXPECT_EQ(r.code, 0) << r.out;
+
+  // The fixture take has a layout.json beside it: that is where it starts.
+  ASSERT_TRUE(Panel()->OpenTake(QString::fromStdString(face.string())));
+  EXPECT_TRUE(Same(Canvas()->layout(), LoadLayout(face / "layout.json")));
+  EXPECT_EQ(Panel()->undo_depth(), 0);
+}
+
 // 3D review: the points are the CLI's reconstruction; a click on a point or a plot jumps
 // the correction workspace there; an edit makes the result stale, and entering the mode again
 // brings it up to date, with the gap the edit made shaded in the plots.

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include <QApplication>
 #include <QCheckBox>
 #include <QDir>
 #include <QFileDialog>
@@ -16,18 +17,23 @@
 #include <QPainter>
 #include <QPainterPath>
 #include <QPushButton>
+#include <QShortcut>
+#include <QSpinBox>
 #include <QVBoxLayout>
 
 #include <opencv2/imgproc.hpp>
 
+#include "mirrorcap/capture/frame_source.h"
 #include "mirrorcap/common/errors.h"
+#include "mirrorcap/tracking/session.h"
 #include "mirrorcap/ui/image_tile.h"
+#include "mirrorcap/ui/new_session_dialog.h"
 #include "mirrorcap/ui/presenter.h"
+#include "ui_text.h"
 
 namespace mirrorcap::ui {
 
 namespace {
-QString Q(const std::string& s) { return QString::fromStdString(s); }
 constexpr double kHitPx = 8.0;   // a vertex is hit within this many screen px
 constexpr double kEdgePx = 6.0;  // an edge is hit within this many screen px
 
@@ -41,19 +47,45 @@ QImage CropImage(const ViewCrop& crop) {
   cv::Mat dim;
   shown.convertTo(dim, -1, 0.35);
   dim.copyTo(shown, ~crop.mask);  // outside the polygon: kept for filters, shown dimmed
-  cv::Mat bgra;
-  cv::cvtColor(shown, bgra, cv::COLOR_BGR2BGRA);
-  return QImage(bgra.data, bgra.cols, bgra.rows, int(bgra.step), QImage::Format_RGB32).copy();
+  return BgrToQImage(shown);
+}
+
+// A starting layout for a take without one: the usual rig, the front view in the middle third
+// and a mirror on each side, as rectangles a few pixels apart (the operator drags them onto
+// the mirrors' edges).
+ViewLayout ThreeViewLayout(cv::Size size) {
+  ViewLayout l;
+  l.image_size = size;
+  const double w = size.width, h = size.height, gap = std::max(2.0, w * 0.005);
+  auto rect = [&](double x0, double x1) {
+    return std::vector<cv::Point2d>{{x0, 1}, {x1, 1}, {x1, h - 1}, {x0, h - 1}};
+  };
+  l.views.push_back({"left", true, rect(1, w * 0.3 - gap)});
+  l.views.push_back({"front", false, rect(w * 0.3 + gap, w * 0.7 - gap)});
+  l.views.push_back({"right", true, rect(w * 0.7 + gap, w - 1)});
+  return l;
+}
+
+bool SameLayout(const ViewLayout& a, const ViewLayout& b) {
+  if (a.image_size != b.image_size || a.views.size() != b.views.size()) return false;
+  for (size_t v = 0; v < a.views.size(); ++v)
+    if (a.views[v].name != b.views[v].name || a.views[v].mirror != b.views[v].mirror ||
+        a.views[v].polygon != b.views[v].polygon)
+      return false;
+  return true;
 }
 }  // namespace
 
-LayoutCanvas::LayoutCanvas(SessionPresenter* presenter, QWidget* parent)
-    : QWidget(parent), presenter_(presenter) {
+LayoutCanvas::LayoutCanvas(QWidget* parent) : QWidget(parent) {
   setFocusPolicy(Qt::StrongFocus);
   setMouseTracking(true);
   setSizePolicy(QSizePolicy::Expanding, QSizePolicy::Expanding);
   setMinimumSize(320, 200);
-  connect(presenter_, &SessionPresenter::imageReady, this, [this] { update(); });
+}
+
+void LayoutCanvas::SetImage(const QImage& image) {
+  image_ = image;
+  update();
 }
 
 void LayoutCanvas::SetLayout(const ViewLayout& layout) {
@@ -103,6 +135,7 @@ bool LayoutCanvas::RemoveVertex(int view, int vertex) {
   vertex_ = -1;
   update();
   Q_EMIT layoutEdited();
+  Q_EMIT editCommitted();
   return true;
 }
 
@@ -137,6 +170,7 @@ int LayoutCanvas::InsertVertexAt(QPointF widget) {
   vertex_ = best_edge + 1;
   update();
   Q_EMIT layoutEdited();
+  Q_EMIT editCommitted();
   Q_EMIT selectionChanged();
   return vertex_;
 }
@@ -145,7 +179,7 @@ void LayoutCanvas::paintEvent(QPaintEvent*) {
   QPainter p(this);
   p.fillRect(rect(), QColor(22, 23, 26));
   const QTransform t = ImageToWidget();
-  const QImage& image = presenter_->image();
+  const QImage& image = image_;
   if (!image.isNull()) {
     p.setRenderHint(QPainter::SmoothPixmapTransform, t.m11() < 1.0);
     p.drawImage(t.mapRect(QRectF(0, 0, image.width(), image.height())), image);
@@ -201,6 +235,7 @@ void LayoutCanvas::mousePressEvent(QMouseEvent* e) {
     view_ = v;
     vertex_ = i;
     dragging_ = true;
+    moved_ = false;
   } else {
     // A click inside a polygon selects its view.
     const QPointF img = ImageToWidget().inverted().map(e->position());
@@ -224,11 +259,16 @@ void LayoutCanvas::mouseMoveEvent(QMouseEvent* e) {
   const double x = std::clamp(img.x(), 0.0, double(layout_.image_size.width));
   const double y = std::clamp(img.y(), 0.0, double(layout_.image_size.height));
   layout_.views[view_].polygon[vertex_] = cv::Point2d(std::round(x * 10) / 10, std::round(y * 10) / 10);
+  moved_ = true;
   update();
   Q_EMIT layoutEdited();
 }
 
-void LayoutCanvas::mouseReleaseEvent(QMouseEvent*) { dragging_ = false; }
+void LayoutCanvas::mouseReleaseEvent(QMouseEvent*) {
+  const bool drag = dragging_ && moved_;
+  dragging_ = moved_ = false;
+  if (drag) Q_EMIT editCommitted();  // one undo step per drag, not per mouse move
+}
 
 void LayoutCanvas::mouseDoubleClickEvent(QMouseEvent* e) {
   if (e->button() == Qt::LeftButton) InsertVertexAt(e->position());
@@ -247,7 +287,7 @@ LayoutPanel::LayoutPanel(SessionPresenter* presenter, QWidget* parent)
   auto* h = new QHBoxLayout(this);
   h->setContentsMargins(4, 4, 4, 4);
   auto* left = new QVBoxLayout;
-  canvas_ = new LayoutCanvas(presenter_, this);
+  canvas_ = new LayoutCanvas(this);
   canvas_->setObjectName("layout_canvas");
   left->addWidget(canvas_, 3);
   crops_host_ = new QWidget(this);
@@ -261,8 +301,46 @@ LayoutPanel::LayoutPanel(SessionPresenter* presenter, QWidget* parent)
   side->setMaximumWidth(360);
   auto* sv = new QVBoxLayout(side);
   sv->setContentsMargins(4, 0, 0, 0);
+  // Where the frame comes from: the session, or a take opened here.
+  source_ = new QLabel(side);
+  source_->setObjectName("layout_source");
+  source_->setWordWrap(true);
+  sv->addWidget(source_);
+  auto* open_row = new QHBoxLayout;
+  auto* open_take = new QPushButton(tr("Open take ..."), side);
+  open_take->setObjectName("layout_open_take");
+  open_take->setToolTip(tr("Draw the layout over a frame of a video or an image folder "
+                           "(no session needed: the step before tracking)"));
+  connect(open_take, &QPushButton::clicked, this, [this] {
+    QString take = QFileDialog::getExistingDirectory(this, tr("Image folder of a take"));
+    if (take.isEmpty())
+      take = QFileDialog::getOpenFileName(this, tr("Video of a take"), QString(),
+                                          tr("Video (*.mkv *.mp4 *.avi *.mov);;All files (*)"));
+    if (!take.isEmpty()) OpenTake(take);
+  });
+  auto* open_layout = new QPushButton(tr("Open layout ..."), side);
+  open_layout->setObjectName("layout_open_file");
+  connect(open_layout, &QPushButton::clicked, this, [this] {
+    const QString f = QFileDialog::getOpenFileName(this, tr("Open layout"), path_->text(),
+                                                   tr("Layout (*.json)"));
+    if (!f.isEmpty()) OpenLayout(f);
+  });
+  open_row->addWidget(open_take);
+  open_row->addWidget(open_layout);
+  sv->addLayout(open_row);
+  auto* frame_row = new QHBoxLayout;
+  frame_row->addWidget(new QLabel(tr("take frame"), side));
+  frame_spin_ = new QSpinBox(side);
+  frame_spin_->setObjectName("layout_take_frame");
+  frame_spin_->setEnabled(false);
+  connect(frame_spin_, &QSpinBox::valueChanged, this, [this](int f) {
+    if (take_ && f != take_frame_) ShowTakeFrame(f);
+  });
+  frame_row->addWidget(frame_spin_, 1);
+  sv->addLayout(frame_row);
   auto* help = new QLabel(tr("Drag a vertex to move it. Double-click an edge to add a vertex; "
-                             "right-click a vertex, or select it and press Delete, to remove it."),
+                             "right-click a vertex, or select it and press Delete, to remove it. "
+                             "Ctrl+Z / Ctrl+Shift+Z: undo / redo."),
                           side);
   help->setWordWrap(true);
   help->setStyleSheet("color: #a8abb2");
@@ -294,31 +372,220 @@ LayoutPanel::LayoutPanel(SessionPresenter* presenter, QWidget* parent)
   connect(save_, &QPushButton::clicked, this, [this] { Save(); });
   auto* revert = new QPushButton(tr("Revert"), side);
   revert->setObjectName("revert_layout");
-  revert->setToolTip(tr("Back to the session's layout"));
+  revert->setToolTip(tr("Back to the session's layout (or the take's, as opened)"));
   connect(revert, &QPushButton::clicked, this, &LayoutPanel::Revert);
   buttons->addWidget(save_, 1);
   buttons->addWidget(revert);
   sv->addLayout(buttons);
+  auto* history = new QHBoxLayout;
+  undo_button_ = new QPushButton(tr("Undo"), side);
+  undo_button_->setObjectName("layout_undo");
+  redo_button_ = new QPushButton(tr("Redo"), side);
+  redo_button_->setObjectName("layout_redo");
+  connect(undo_button_, &QPushButton::clicked, this, [this] { Undo(); });
+  connect(redo_button_, &QPushButton::clicked, this, [this] { Redo(); });
+  history->addWidget(undo_button_);
+  history->addWidget(redo_button_);
+  sv->addLayout(history);
   sv->addStretch(1);
   h->addWidget(side);
+  // The panel's own undo keys (the window's Ctrl+Z, the session's undo, is off outside the
+  // correction workspace).
+  for (const auto& [keys, fn] :
+       {std::pair<QKeySequence, bool (LayoutPanel::*)()>{QKeySequence::Undo, &LayoutPanel::Undo},
+        {QKeySequence(QStringLiteral("Ctrl+Shift+Z")), &LayoutPanel::Redo},
+        {QKeySequence(QStringLiteral("Ctrl+Y")), &LayoutPanel::Redo}}) {
+    auto* sc = new QShortcut(keys, this);
+    sc->setContext(Qt::WidgetWithChildrenShortcut);
+    connect(sc, &QShortcut::activated, this, [this, fn = fn] { (this->*fn)(); });
+  }
 
   connect(canvas_, &LayoutCanvas::layoutEdited, this, &LayoutPanel::Edited);
+  connect(canvas_, &LayoutCanvas::editCommitted, this, &LayoutPanel::Commit);
   connect(presenter_, &SessionPresenter::sessionOpened, this, [this] {
-    Revert();
+    take_.reset();  // the session's frames from now on
+    take_path_.clear();
+    frame_spin_->setEnabled(false);
+    undo_.clear();
+    redo_.clear();
+    Restore(presenter_->layout());
+    UseFrame(presenter_->image_bgr());
     const QFileInfo info(QDir(Q(presenter_->session()->dir().string())).absolutePath());
     path_->setText(info.absolutePath() + "/" + info.fileName() + "_layout.json");
   });
-  connect(presenter_, &SessionPresenter::imageReady, this, [this] { UpdateCrops(); });
+  connect(presenter_, &SessionPresenter::imageReady, this, [this] {
+    if (!take_) UseFrame(presenter_->image_bgr());
+  });
+  UpdateSource();
+  Edited();
+}
+
+LayoutPanel::~LayoutPanel() = default;
+
+void LayoutPanel::UseFrame(const cv::Mat& bgr) {
+  frame_bgr_ = bgr;
+  canvas_->SetImage(bgr.empty() ? QImage() : BgrToQImage(bgr));
+  UpdateSource();
+  Edited();
+}
+
+void LayoutPanel::UpdateSource() {
+  source_->setText(source_text());
+  undo_button_->setEnabled(!undo_.empty());
+  redo_button_->setEnabled(!redo_.empty());
+}
+
+QString LayoutPanel::source_text() const {
+  if (take_)
+    return tr("take %1, frame %2 of %3").arg(QFileInfo(take_path_).fileName()).arg(take_frame_)
+        .arg(take_->FrameCount());
+  if (presenter_->IsOpen())
+    return tr("session %1, frame %2").arg(presenter_->SessionName()).arg(presenter_->frame());
+  return tr("No frame: open a take (video or image folder) to draw its layout, or a session.");
+}
+
+bool LayoutPanel::OpenTake(const QString& take) {
+  std::unique_ptr<FrameSource> source;
+  cv::Mat frame;
+  try {
+    source = OpenReplay(S(take));
+    frame = source->Read(0).image;
+  } catch (const std::exception& e) {
+    status_->setText(QStringLiteral("⚠ ") + Q(e.what()));
+    return false;
+  }
+  if (frame.depth() != CV_8U) frame.convertTo(frame, CV_8U, 1.0 / 256.0);
+  if (frame.channels() == 1) cv::cvtColor(frame, frame, cv::COLOR_GRAY2BGR);
+  // The layout beside the take, if it reads and fits; else the three-view start.
+  const TakeNeighbours beside = FindBesideTake(take);
+  ViewLayout layout = ThreeViewLayout(frame.size());
+  QString note = tr("a three-view start: drag the polygons onto the mirrors");
+  if (!beside.layout.isEmpty()) {
+    try {
+      const ViewLayout found = LoadLayout(S(beside.layout));
+      CheckLayoutMatchesFrame(found, frame.size(), S(beside.layout));
+      layout = found;
+      note = tr("from %1").arg(beside.layout);
+    } catch (const std::exception& e) {
+      note = tr("a three-view start (%1 was not usable: %2)").arg(beside.layout, Q(e.what()));
+    }
+  }
+  take_ = std::move(source);
+  take_path_ = take;
+  take_frame_ = 0;
+  take_layout_ = layout;
+  undo_.clear();
+  redo_.clear();
+  {
+    const QSignalBlocker block(frame_spin_);
+    frame_spin_->setRange(0, std::max(0, take_->FrameCount() - 1));
+    frame_spin_->setValue(0);
+  }
+  frame_spin_->setEnabled(true);
+  const QFileInfo info(take);
+  path_->setText(!beside.layout.isEmpty() ? beside.layout
+                                          : QDir(info.isDir() ? info.absoluteFilePath() : info.absolutePath())
+                                                .filePath("layout.json"));
+  Restore(layout);
+  UseFrame(frame);
+  status_->setText(status_->text() + "\n" + tr("layout: %1").arg(note));
+  return true;
+}
+
+bool LayoutPanel::ShowTakeFrame(int frame) {
+  if (!take_ || frame < 0 || frame >= take_->FrameCount()) return false;
+  cv::Mat image;
+  try {
+    image = take_->Read(frame).image;
+  } catch (const std::exception& e) {
+    status_->setText(QStringLiteral("⚠ ") + Q(e.what()));
+    return false;
+  }
+  if (image.depth() != CV_8U) image.convertTo(image, CV_8U, 1.0 / 256.0);
+  if (image.channels() == 1) cv::cvtColor(image, image, cv::COLOR_GRAY2BGR);
+  take_frame_ = frame;
+  {
+    const QSignalBlocker block(frame_spin_);
+    frame_spin_->setValue(frame);
+  }
+  UseFrame(image);
+  return true;
+}
+
+bool LayoutPanel::OpenLayout(const QString& path) {
+  ViewLayout layout;
+  try {
+    layout = LoadLayout(S(path));
+  } catch (const std::exception& e) {
+    status_->setText(QStringLiteral("⚠ ") + Q(e.what()));
+    return false;
+  }
+  canvas_->SetLayout(layout);
+  RebuildViews();
+  Commit();
+  path_->setText(path);
+  Edited();
+  return true;
+}
+
+void LayoutPanel::Restore(const ViewLayout& layout) {
+  canvas_->SetLayout(layout);
+  committed_ = layout;
+  RebuildViews();
+  UpdateSource();
+  Edited();
+}
+
+void LayoutPanel::Commit() {
+  const ViewLayout& now = canvas_->layout();
+  if (SameLayout(now, committed_)) return;
+  undo_.push_back(committed_);
+  committed_ = now;
+  redo_.clear();
+  UpdateSource();
+}
+
+bool LayoutPanel::Undo() {
+  if (undo_.empty()) return false;
+  redo_.push_back(canvas_->layout());
+  const ViewLayout back = undo_.back();
+  undo_.pop_back();
+  Restore(back);
+  return true;
+}
+
+bool LayoutPanel::Redo() {
+  if (redo_.empty()) return false;
+  undo_.push_back(canvas_->layout());
+  const ViewLayout next = redo_.back();
+  redo_.pop_back();
+  Restore(next);
+  return true;
 }
 
 void LayoutPanel::Revert() {
-  if (!presenter_->IsOpen()) return;
-  canvas_->SetLayout(presenter_->layout());
+  if (!take_ && !presenter_->IsOpen()) return;
+  const ViewLayout target = take_ ? take_layout_ : presenter_->layout();
+  if (SameLayout(target, canvas_->layout())) return;
+  canvas_->SetLayout(target);
   RebuildViews();
+  Commit();  // undoable like any edit
   Edited();
 }
 
 void LayoutPanel::RebuildViews() {
+  const ViewLayout& now = canvas_->layout();
+  if (mirror_.size() == now.views.size()) {
+    // Same views (an undo, a revert): the check boxes stay, and so does the keyboard focus.
+    for (size_t v = 0; v < mirror_.size(); ++v) {
+      const QSignalBlocker block(mirror_[v]);
+      mirror_[v]->setText(tr("%1: mirror view").arg(Q(now.views[v].name)));
+      mirror_[v]->setChecked(now.views[v].mirror);
+      crops_[v]->setObjectName(QStringLiteral("crop_%1").arg(v));
+    }
+    return;
+  }
+  const bool had_focus = isAncestorOf(QApplication::focusWidget());
   for (QCheckBox* c : mirror_) delete c;
   mirror_.clear();
   for (ImageTile* t : crops_) delete t;
@@ -331,6 +598,7 @@ void LayoutPanel::RebuildViews() {
     connect(c, &QCheckBox::toggled, this, [this, v](bool on) {
       canvas_->mutable_layout().views[v].mirror = on;
       canvas_->update();
+      Commit();
       Edited();
     });
     views_box_->addWidget(c);
@@ -341,15 +609,15 @@ void LayoutPanel::RebuildViews() {
     crops_host_->layout()->addWidget(tile);
     crops_.push_back(tile);
   }
+  if (had_focus && !isAncestorOf(QApplication::focusWidget())) canvas_->setFocus();
 }
 
 QString LayoutPanel::Problem() const {
-  if (!presenter_->IsOpen()) return tr("no session is open");
+  if (!take_ && !presenter_->IsOpen()) return tr("no frame: open a take or a session");
   std::string why;
   if (!ValidateLayout(canvas_->layout(), &why)) return Q(why);
-  const cv::Mat& frame = presenter_->image_bgr();
   try {
-    if (!frame.empty()) CheckLayoutMatchesFrame(canvas_->layout(), frame.size(), "the frame");
+    if (!frame_bgr_.empty()) CheckLayoutMatchesFrame(canvas_->layout(), frame_bgr_.size(), "the frame");
   } catch (const std::exception& e) {
     return Q(e.what());
   }
@@ -362,11 +630,12 @@ void LayoutPanel::Edited() {
                                      : QStringLiteral("⚠ ") + problem);
   status_->setStyleSheet(problem.isEmpty() ? "color: #7fd17f" : "color: #f0a060");
   save_->setEnabled(problem.isEmpty());
+  UpdateSource();
   UpdateCrops();
 }
 
 void LayoutPanel::UpdateCrops() {
-  const cv::Mat& frame = presenter_->image_bgr();
+  const cv::Mat& frame = frame_bgr_;
   const bool valid = Problem().isEmpty();
   const ViewLayout& layout = canvas_->layout();
   for (int v = 0; v < int(crops_.size()) && v < int(layout.views.size()); ++v) {

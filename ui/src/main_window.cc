@@ -478,8 +478,10 @@ void MainWindow::BuildActions() {
       "fine_up", "fine_down", "accept", "place_predicted", "delete", "delete_track",
       "occlude", "relabel", "merge", "swap"};
   // Actions that work without a session.
-  const std::set<std::string> no_session_needed = {
-      "open", "quit", "help", "cancel", "mode_correct", "mode_calibrate", "mode_capture"};
+  const std::set<std::string> no_session_needed = {"open",           "quit",
+                                                   "help",           "cancel",
+                                                   "mode_correct",   "mode_calibrate",
+                                                   "mode_capture",   "mode_layout"};
 
   std::map<std::string, QMenu*> menus;
   const std::map<std::string, QString> menu_of = {
@@ -558,15 +560,16 @@ void MainWindow::BuildActions() {
 }
 
 void MainWindow::UpdateModeActions() {
-  for (const char* id : {"mode_review", "mode_details", "mode_layout", "mode_export"})
+  for (const char* id : {"mode_review", "mode_details", "mode_export"})
     actions_[id]->setEnabled(presenter_->IsOpen());
   actions_["mode_capture"]->setEnabled(capture_ != nullptr);
   if (!capture_) actions_["mode_capture"]->setToolTip(tr("capture needs the live module (V4L2, libcamera)"));
 }
 
 bool MainWindow::SetMode(Mode mode) {
-  const bool needs_session = mode == Mode::kDetails || mode == Mode::kLayout ||
-                             mode == Mode::kExport || mode == Mode::kReview;
+  // The layout editor works on a take opened in it too (the step before tracking).
+  const bool needs_session =
+      mode == Mode::kDetails || mode == Mode::kExport || mode == Mode::kReview;
   if (needs_session && !presenter_->IsOpen()) return false;
   if (mode == Mode::kCapture && !capture_) return false;
   mode_ = mode;
