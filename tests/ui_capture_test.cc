@@ -7,11 +7,13 @@
 #include <dlfcn.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -25,6 +27,7 @@
 #include <QDoubleSpinBox>
 #include <QLineEdit>
 #include <QPushButton>
+#include <QRegularExpression>
 #include <QSignalSpy>
 #include <QTest>
 
@@ -107,23 +110,42 @@ class Capture : public ::testing::Test {
   std::unique_ptr<CapturePanel> panel_;
 };
 
-// The mean absolute difference of the preview image to the nearest fixture frame.
-double NearestFixtureFrameDiff(const QImage& image) {
+struct NearestFrame {
+  int index = -1;    // the fixture frame (frame_NNNN.png) most like the image
+  double diff = 1e9;  // their mean absolute difference, grey levels
+};
+// The fixture frame nearest to a preview image.
+NearestFrame NearestFixtureFrame(const QImage& image) {
   const QImage rgb = image.convertToFormat(QImage::Format_RGB888);
   cv::Mat shown(rgb.height(), rgb.width(), CV_8UC3, const_cast<uchar*>(rgb.bits()), rgb.bytesPerLine());
   cv::Mat bgr;
   cv::cvtColor(shown, bgr, cv::COLOR_RGB2BGR);
-  double best = 1e9;
+  NearestFrame best;
   for (const auto& e : fs::directory_iterator(kFaceTake)) {
-    if (e.path().filename().string().rfind("frame_", 0) != 0) continue;
+    const std::string name = e.path().filename().string();
+    if (name.rfind("frame_", 0) != 0) continue;
     const cv::Mat frame = cv::imread(e.path().string());
     if (frame.size() != bgr.size()) continue;
     cv::Mat diff;
     cv::absdiff(frame, bgr, diff);
     const cv::Scalar m = cv::mean(diff);
-    best = std::min(best, (m[0] + m[1] + m[2]) / 3);
+    const double d = (m[0] + m[1] + m[2]) / 3;
+    if (d < best.diff) best = {std::stoi(name.substr(6)), d};
   }
   return best;
+}
+double NearestFixtureFrameDiff(const QImage& image) { return NearestFixtureFrame(image).diff; }
+
+// The median grey level of a square around a point: what a patch of the image looks like,
+// whatever thin rings or lines are drawn over it.
+int MedianGrey(const QImage& image, QPoint centre, int half) {
+  std::vector<int> grey;
+  for (int y = centre.y() - half; y <= centre.y() + half; ++y)
+    for (int x = centre.x() - half; x <= centre.x() + half; ++x)
+      if (image.rect().contains(x, y)) grey.push_back(qGray(image.pixel(x, y)));
+  if (grey.empty()) return -1;
+  std::nth_element(grey.begin(), grey.begin() + grey.size() / 2, grey.end());
+  return grey[grey.size() / 2];
 }
 
 }  // namespace
@@ -283,6 +305,102 @@ TEST_F(Capture, RecordFiveSeconds) {
   EXPECT_EQ(Child<QLineEdit>(panel_.get(), "capture_out")->text(),
             QString::fromStdString((out.parent_path() / "take_2.mkv").string()));
   EXPECT_TRUE(panel_->previewing());
+}
+
+// While a take records the view keeps showing the camera (the preview and the detector are
+// consumers of the record job's pipeline, on dropping queues of their own): frames shown go
+// up, the image changes from one fixture frame to another and is drawn at full brightness,
+// markers are found per view, and the preview's skipped frames are counted apart from the
+// take's drops, which stay 0.
+TEST_F(Capture, PreviewKeepsRunningWhileATakeRecords) {
+  live_test::FakeEnv env({{"FAKE_V4L2_FORMATS", "YUYV"}, {"FAKE_V4L2_SIZES", "640x360"},
+                          {"FAKE_V4L2_FPS", "30"}, {"FAKE_V4L2_SOURCE", FaceFrames()},
+                          {"FAKE_V4L2_NO_AUTO", "1"}});
+  MakePanel();
+  SetText("capture_layout", QString::fromStdString(kFaceTake + "/layout.json"));
+  Child<QCheckBox>(panel_.get(), "capture_detect")->setChecked(true);
+  SetText("capture_marker_color", "green");
+  const fs::path out = live_test::TempDir("ui_capture_watch") / "take.mkv";
+  SetText("capture_out", QString::fromStdString(out.string()));
+  Child<QDoubleSpinBox>(panel_.get(), "capture_seconds")->setValue(4.0);
+  // Without a preview first (RecordFiveSeconds has one): the take brings its own view, and
+  // its counters stay after it for the checks below.
+  Click("capture_record");
+  ASSERT_TRUE(panel_->recording()) << panel_->status_text().toStdString();
+  EXPECT_FALSE(panel_->previewing());
+  EXPECT_FALSE(Child<QCheckBox>(panel_.get(), "capture_detect")->isEnabled());
+
+  // The take's frames arrive in the view.
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->preview_frames() >= 10; }, 10000))
+      << panel_->preview_frames() << "; " << panel_->stream_text().toStdString();
+  ASSERT_TRUE(panel_->recording());
+  const int64_t shown_a = panel_->preview_frames();
+  const QImage a = panel_->preview_image();
+  ASSERT_EQ(a.size(), QSize(640, 360));
+  const NearestFrame frame_a = NearestFixtureFrame(a);
+  EXPECT_LT(frame_a.diff, 4.0) << "the view does not show a frame of the camera";
+  // A later frame of the take: another fixture frame.
+  NearestFrame frame_b;
+  ASSERT_TRUE(QTest::qWaitFor([&] {
+    frame_b = NearestFixtureFrame(panel_->preview_image());
+    return frame_b.index != frame_a.index;
+  }, 3000)) << "the view stays on fixture frame " << frame_a.index;
+  ASSERT_TRUE(panel_->recording());
+  const QImage b = panel_->preview_image();
+  EXPECT_LT(frame_b.diff, 4.0);
+  EXPECT_GT(panel_->preview_frames(), shown_a);
+  EXPECT_NE(a, b);
+  std::printf("during the take: fixture frame %d (diff %.2f), then %d (diff %.2f); %lld shown\n",
+              frame_a.index, frame_a.diff, frame_b.index, frame_b.diff,
+              static_cast<long long>(panel_->preview_frames()));
+
+  // Drawn as it is, not dimmed: the middle of the view is the middle of the frame.
+  QTest::qWait(60);
+  const QImage shown = Child<QWidget>(panel_.get(), "capture_view")->grab().toImage();
+  const QImage now = panel_->preview_image();
+  const int grey_view = MedianGrey(shown, shown.rect().center(), 12);
+  const double scale = std::min((shown.width() - 16.0) / now.width(), (shown.height() - 16.0) / now.height());
+  const int grey_frame = MedianGrey(now, now.rect().center(), int(std::lround(12 / scale)));
+  std::printf("middle of the view: grey %d; of the frame: %d\n", grey_view, grey_frame);
+  EXPECT_GT(grey_frame, 60) << "the fixture face is bright in the middle";
+  EXPECT_NEAR(grey_view, grey_frame, 20);
+
+  // Detection on the take's frames, as in the preview.
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->detection_counts().size() == 3; }, 5000))
+      << panel_->detection_text().toStdString();
+  const std::vector<int> counts = panel_->detection_counts();
+  EXPECT_GE(counts[0], 54) << panel_->detection_text().toStdString();
+  EXPECT_GE(counts[1], 20) << panel_->detection_text().toStdString();
+  EXPECT_GE(counts[2], 20) << panel_->detection_text().toStdString();
+  EXPECT_TRUE(panel_->detection_text().startsWith("markers found at frame "))
+      << panel_->detection_text().toStdString();
+
+  // The counters: the preview's skipped frames on the stream line, the take's drops under Take.
+  ASSERT_TRUE(QTest::qWaitFor([&] { return panel_->recorded_frames() >= 45; }, 10000));
+  const QString stream = panel_->stream_text();
+  EXPECT_TRUE(stream.startsWith("the take's stream: YUYV 640x360 · ")) << stream.toStdString();
+  const QRegularExpressionMatch counters =
+      QRegularExpression(R"(preview: (\d+) shown, (\d+) skipped \(display only, not the take's\))").match(stream);
+  ASSERT_TRUE(counters.hasMatch()) << stream.toStdString();
+  EXPECT_GE(counters.captured(1).toInt(), 10) << stream.toStdString();
+  EXPECT_TRUE(panel_->recording_text().contains("0 by the camera, 0 by the recording queue"))
+      << panel_->recording_text().toStdString();
+  Screenshot("capture_recording_preview");
+  const int64_t shown_mid = panel_->preview_frames();
+  ASSERT_TRUE(QTest::qWaitFor([&] { return !panel_->recording(); }, 20000));
+
+  // The take has every frame; the view showed most of them.
+  const nlohmann::json meta = nlohmann::json::parse(test_util::ReadFile(out.parent_path() / "take.json"));
+  const int frames = meta.at("frames").get<int>();
+  EXPECT_NEAR(frames, 120, 2) << "30 fps x 4 s";
+  EXPECT_TRUE(meta.at("complete").get<bool>());
+  EXPECT_EQ(meta.at("dropped").at("queue").get<int>(), 0);
+  EXPECT_GT(panel_->preview_frames(), shown_mid);
+  EXPECT_GE(panel_->preview_frames(), frames / 3) << "the view should show most of the take";
+  EXPECT_EQ(panel_->preview_frames() + panel_->preview_skipped(), frames)
+      << "every frame of the take is either shown or counted as skipped";
+  EXPECT_FALSE(panel_->previewing()) << "no preview ran before the take";
+  EXPECT_FALSE(panel_->preview_image().isNull()) << "the take's last frame stays in the view";
 }
 
 // The camera vanishes mid-take: the banner says so with the path and the frames kept, the

@@ -205,6 +205,15 @@ struct RecordState {
   std::optional<RecordJobSummary> summary;  // set when RunRecordJob returned
 };
 
+// The preview keeps the newest 2 frames, the detector the newest one; both drop, so neither
+// can hold up the capture or the take's recorder.
+ConsumerOptions PreviewQueue() {
+  return {.name = "preview", .may_drop = true, .max_frames = 2, .nice = 5};
+}
+ConsumerOptions DetectorQueue() {
+  return {.name = "detector", .may_drop = true, .max_frames = 1, .nice = 10};
+}
+
 }  // namespace
 
 // The camera image with the layout's polygons and the detector's dots.
@@ -229,14 +238,14 @@ class CapturePreviewView : public QWidget {
     update();
   }
   void ClearDetections() { SetDetections({}, {}); }
-  // A line over the image (why there is none, or that it is paused).
-  void SetMessage(const QString& message) {
-    message_ = message;
+  // A red plate in the corner while a take records ("● REC 0:12.3"); empty: none.
+  void SetRecording(const QString& label) {
+    recording_ = label;
     update();
   }
-  // The last frame dimmed: while a take records the preview is frozen, and must look it.
-  void SetPaused(bool paused) {
-    paused_ = paused;
+  // A line over the image (why there is none yet, or what the stream is waiting for).
+  void SetMessage(const QString& message) {
+    message_ = message;
     update();
   }
 
@@ -251,14 +260,25 @@ class CapturePreviewView : public QWidget {
       const QTransform t(s, 0, 0, s, (width() - s * image_.width()) / 2,
                          (height() - s * image_.height()) / 2);
       p.setRenderHint(QPainter::SmoothPixmapTransform, s < 1.0);
-      p.setOpacity(paused_ ? 0.4 : 1.0);
       p.drawImage(t.mapRect(QRectF(0, 0, image_.width(), image_.height())), image_);
-      p.setOpacity(1.0);
       p.setRenderHint(QPainter::Antialiasing, true);
       const bool layout_fits =
           layout_ && layout_->image_size == cv::Size(image_.width(), image_.height());
       if (layout_fits) DrawLayout(p, t);
       DrawDetections(p, t, layout_fits);
+    }
+    if (!recording_.isEmpty()) {  // the view looks the same recording or not: say which
+      QFont f = font();
+      f.setBold(true);
+      p.setFont(f);
+      const QFontMetrics fm(f);
+      const QRectF plate(12, 12, fm.horizontalAdvance(recording_) + 16, fm.height() + 8);
+      p.setPen(Qt::NoPen);
+      p.setBrush(QColor(200, 30, 30, 225));
+      p.drawRoundedRect(plate, 3, 3);
+      p.setPen(Qt::white);
+      p.drawText(plate, Qt::AlignCenter, recording_);
+      p.setFont(font());
     }
     const QString message = image_.isNull() && message_.isEmpty()
                                 ? tr("no preview: choose a camera and press Start preview")
@@ -327,18 +347,20 @@ class CapturePreviewView : public QWidget {
   std::vector<std::vector<Detection>> detections_;
   std::vector<std::string> names_;
   QString message_;
-  bool paused_ = false;
+  QString recording_;
 };
 
 struct CapturePanel::Live {
   std::vector<CameraDescription> cameras;
   std::optional<ViewLayout> layout;
-  // Preview. The pipeline is declared last so it is destroyed (stopped, joined) first.
+  // What the view shows: the sinks of the panel's own preview pipeline, or of the record
+  // job's (shared with its worker while the take records; `pipeline` is then null). The
+  // pipeline is declared last so it is destroyed (stopped, joined) first.
   std::string device;
-  StreamConfig config;
+  StreamConfig config;  // the take's from its first frame on (zero before)
   std::unique_ptr<LiveCamera> camera;
-  std::unique_ptr<PreviewSink> preview;
-  std::unique_ptr<DetectionSink> detector;
+  std::shared_ptr<PreviewSink> preview;
+  std::shared_ptr<DetectionSink> detector;
   std::unique_ptr<CapturePipeline> pipeline;
   int64_t last_index = -1;
   int64_t shown = 0;
@@ -452,9 +474,9 @@ void CapturePanel::BuildUi() {
   layout_path_ = new QLineEdit(this);
   layout_path_->setObjectName("capture_layout");
   layout_path_->setPlaceholderText(tr("layout.json (optional)"));
-  auto* layout_browse = new QPushButton(tr("..."), this);
+  layout_browse_ = new QPushButton(tr("..."), this);
   layout_row->addWidget(layout_path_, 1);
-  layout_row->addWidget(layout_browse);
+  layout_row->addWidget(layout_browse_);
   overlay_form->addRow(tr("Layout"), layout_row);
   layout_status_ = new QLabel(this);
   layout_status_->setWordWrap(true);
@@ -535,6 +557,7 @@ void CapturePanel::BuildUi() {
   auto* view_column = new QVBoxLayout;
   columns->addLayout(view_column, 1);
   view_ = new CapturePreviewView(this);
+  view_->setObjectName("capture_view");
   view_column->addWidget(view_, 1);
   stream_ = new QLabel(this);
   stream_->setObjectName("capture_stream");
@@ -559,7 +582,7 @@ void CapturePanel::BuildUi() {
     if (detect_->isChecked()) RestartPreviewIfRunning();
   });
   connect(layout_path_, &QLineEdit::editingFinished, this, &CapturePanel::LayoutChanged);
-  connect(layout_browse, &QPushButton::clicked, this, [this] {
+  connect(layout_browse_, &QPushButton::clicked, this, [this] {
     const QString path = QFileDialog::getOpenFileName(this, tr("Layout"), layout_path_->text(),
                                                       tr("Layout (*.json)"));
     if (path.isEmpty()) return;
@@ -755,47 +778,15 @@ bool CapturePanel::StartPreview() {
     PipelineOptions options;
     options.lock_exposure = lock_->isChecked();
     options.warm_up_frames = lock_->isChecked() ? 10 : 0;  // as the record job: AE settles first
-    // The consumers before the pipeline: it is destroyed first (it runs their threads).
-    auto preview = std::make_unique<PreviewSink>();
-    std::unique_ptr<DetectionSink> detector;
     auto pipeline = std::make_unique<CapturePipeline>(*camera, options);
-    ConsumerOptions preview_queue;
-    preview_queue.name = "preview";
-    preview_queue.may_drop = true;
-    preview_queue.max_frames = 2;
-    preview_queue.nice = 5;
-    pipeline->AddConsumer(preview.get(), preview_queue);
-    detections_->setStyleSheet({});
-    detections_->clear();
-    view_->ClearDetections();
-    if (detect_->isChecked()) {
-      try {
-        DetectorOptions detect;
-        detect.color = ParseMarkerColor(marker_color_->text().trimmed().toStdString(), "marker colour");
-        detector = std::make_unique<DetectionSink>(L.layout, detect);
-        ConsumerOptions detect_queue;
-        detect_queue.name = "detector";
-        detect_queue.may_drop = true;
-        detect_queue.max_frames = 1;
-        detect_queue.nice = 10;
-        pipeline->AddConsumer(detector.get(), detect_queue);
-        detections_->setText(tr("detecting markers (%1) ...").arg(marker_color_->text().trimmed()));
-      } catch (const std::exception& e) {
-        detections_->setText(Q(e.what()));
-        detections_->setStyleSheet("color: #ff7a7a;");
-      }
-    }
+    MakeViewers();
+    pipeline->AddConsumer(L.preview.get(), PreviewQueue());
+    if (L.detector) pipeline->AddConsumer(L.detector.get(), DetectorQueue());
     pipeline->Start();
     L.device = device;
     L.config = config;
     L.camera = std::move(camera);
-    L.preview = std::move(preview);
-    L.detector = std::move(detector);
     L.pipeline = std::move(pipeline);
-    L.last_index = -1;
-    L.shown = 0;
-    L.detected_frame = -1;
-    L.detection_counts.clear();
     QString adjusted;
     for (const std::string& a : config.adjustments) adjusted += "; the camera adjusted " + Q(a);
     SetStatus(tr("preview of %1: %2 %3x%4 at %5 fps%6")
@@ -808,6 +799,8 @@ bool CapturePanel::StartPreview() {
     ShowLockIntent();
     view_->SetMessage(lock_->isChecked() ? tr("warming up before the lock ...") : QString());
   } catch (const std::exception& e) {
+    L.detector.reset();
+    L.preview.reset();
     const QString what = Q(e.what());
     SetStatus(what.contains(Q(device)) ? what : Q(device) + ": " + what, true);
     UpdateButtons();
@@ -816,6 +809,29 @@ bool CapturePanel::StartPreview() {
   preview_timer_->start(kPreviewPollMs);
   UpdateButtons();
   return true;
+}
+
+void CapturePanel::MakeViewers() {
+  Live& L = *live_;
+  L.preview = std::make_shared<PreviewSink>();
+  L.detector.reset();
+  L.last_index = -1;
+  L.shown = 0;
+  L.detected_frame = -1;
+  L.detection_counts.clear();
+  detections_->setStyleSheet({});
+  detections_->clear();
+  view_->ClearDetections();
+  if (!detect_->isChecked()) return;
+  try {
+    DetectorOptions detect;
+    detect.color = ParseMarkerColor(marker_color_->text().trimmed().toStdString(), "marker colour");
+    L.detector = std::make_shared<DetectionSink>(L.layout, detect);
+    detections_->setText(tr("detecting markers (%1) ...").arg(marker_color_->text().trimmed()));
+  } catch (const std::exception& e) {
+    detections_->setText(Q(e.what()));
+    detections_->setStyleSheet("color: #ff7a7a;");
+  }
 }
 
 void CapturePanel::StopPreview() {
@@ -835,7 +851,7 @@ void CapturePanel::StopPreview() {
 
 void CapturePanel::PollPreview() {
   Live& L = *live_;
-  if (!L.pipeline) return;
+  if (!L.preview) return;
   cv::Mat bgr;
   int64_t index = -1;
   if (L.preview->Latest(&bgr, &index) && index != L.last_index) {
@@ -865,9 +881,10 @@ void CapturePanel::PollPreview() {
       detections_->setStyleSheet("color: #ff7a7a;");
     }
   }
-  const CaptureProgress p = L.pipeline->GetProgress();
   StreamInfo info;
-  if (L.preview->Info(&info)) {
+  const bool started = L.preview->Info(&info);
+  if (started) {
+    L.config = info.config;
     if (info.lock_requested) {
       QStringList held;
       for (const std::string& h : info.lock.held) held << Q(h);
@@ -878,17 +895,33 @@ void CapturePanel::PollPreview() {
       lock_report_->setStyleSheet(info.lock.ok ? QString() : QString("color: #ffb347;"));
     }
   }
-  // Frames the preview did not show: it keeps only the newest (display only, never a loss
-  // of the take); the camera's own drops are counted apart.
-  const int64_t skipped = std::max<int64_t>(0, p.frames_delivered - L.shown);
+  // The panel's own preview, or the take's pipeline through the job's status reports.
+  CaptureProgress p;
+  if (L.pipeline) {
+    p = L.pipeline->GetProgress();
+  } else if (L.record) {
+    std::lock_guard lock(L.record->mutex);
+    p = L.record->progress;
+  }
+  if (!L.pipeline && !started) {
+    stream_->setText(tr("the take's stream: waiting for its first frame ..."));
+    return;
+  }
+  // Frames the preview did not show (the newest frame's index says how many came): it keeps
+  // only the newest, so these are display only, never a loss of the take, whose own drops
+  // are counted under Take; the camera's drops are counted apart.
+  const int64_t skipped = preview_skipped();
   const QString layout_note =
       L.layout && L.layout->image_size != L.config.size
           ? tr(" · layout.json is %1x%2, the stream %3x%4: polygons not drawn")
                 .arg(L.layout->image_size.width).arg(L.layout->image_size.height)
                 .arg(L.config.size.width).arg(L.config.size.height)
           : QString();
-  stream_->setText(tr("%1 %2x%3 · %4 fps measured · preview: %5 shown, %6 skipped (display "
-                      "only) · %7 dropped by the camera%8")
+  stream_->setText((L.pipeline ? tr("%1 %2x%3 · %4 fps measured · preview: %5 shown, %6 skipped "
+                                    "(display only) · %7 dropped by the camera%8")
+                               : tr("the take's stream: %1 %2x%3 · %4 fps · preview: %5 shown, "
+                                    "%6 skipped (display only, not the take's) · %7 dropped by "
+                                    "the camera%8"))
                        .arg(Q(FourccToString(L.config.fourcc)))
                        .arg(L.config.size.width)
                        .arg(L.config.size.height)
@@ -897,7 +930,7 @@ void CapturePanel::PollPreview() {
                        .arg(skipped)
                        .arg(p.driver_dropped)
                        .arg(layout_note));
-  if (L.preview->ended()) {
+  if (L.pipeline && L.preview->ended()) {
     const CaptureSummary summary = L.pipeline->Wait();
     const QString device = Q(L.device);
     StopPreview();
@@ -949,14 +982,20 @@ bool CapturePanel::StartRecording() {
   Live& L = *live_;
   L.resume_preview = previewing();
   StopPreview();  // one reader per V4L2 device: the job opens it itself
-  view_->SetMessage(tr("recording — the preview is paused (the record job holds the camera)"));
-  view_->SetPaused(true);
-  stream_->setText(tr("preview paused while the take records; its counters are under Take"));
-  view_->ClearDetections();
-  detections_->clear();
   banner_->hide();
+  // The view watches the take: the preview's and the detector's consumers go into the job's
+  // pipeline beside the recorder, each on a dropping queue of its own.
+  MakeViewers();
+  o.preview_consumers.push_back({L.preview, PreviewQueue()});
+  if (L.detector) o.preview_consumers.push_back({L.detector, DetectorQueue()});
+  L.device = o.device;
+  L.config = {};
+  view_->SetMessage(o.lock_exposure ? tr("recording: warming up before the lock ...")
+                                    : tr("recording: opening %1 ...").arg(Q(o.device)));
+  stream_->setText(tr("the take's stream: waiting for its first frame ..."));
   L.record = std::make_shared<RecordState>();
   L.record_options = o;
+  L.record_options.preview_consumers.clear();  // the job holds them; the panel keeps L.preview
   L.recording_stage = false;
   L.recorded_frames = 0;
   elapsed_->invalidate();
@@ -978,6 +1017,7 @@ bool CapturePanel::StartRecording() {
   SetStatus(tr("recording %1 from %2 ...").arg(Q(o.recorder.out.string()), Q(o.device)), false);
   recording_->setText(tr("opening %1 ...").arg(Q(o.device)));
   record_timer_->start(kRecordPollMs);
+  preview_timer_->start(kPreviewPollMs);
   UpdateButtons();
   return true;
 }
@@ -1005,8 +1045,8 @@ void CapturePanel::PollRecording() {
             .arg(Q(o.device)));
     return;
   }
-  // The recorder's queue is the first (only) consumer of the record job's pipeline: what it
-  // took minus what still waits is what reached the writer.
+  // The recorder's queue is the record job's consumers[0] (the view's follow, with drops of
+  // their own): what it took minus what still waits is what reached the writer.
   const int64_t taken = p.consumers.empty() ? 0 : p.consumers[0].delivered;
   const int64_t waiting = p.queue_frames.empty() ? 0 : int64_t(p.queue_frames[0]);
   const int64_t lost = p.consumers.empty() ? 0 : p.consumers[0].dropped;
@@ -1014,6 +1054,7 @@ void CapturePanel::PollRecording() {
   const qint64 ms = elapsed_->isValid() ? elapsed_->elapsed() : 0;
   const QString limit = o.max_seconds > 0 ? tr(" of %1 s").arg(o.max_seconds) : QString();
   disk_->setText(FreeSpaceText(o.recorder.out));  // the take is filling it
+  view_->SetRecording(tr("● REC %1").arg(Clock(ms)));
   recording_->setText(tr("recording %1%2 · %3 frames written · %4 fps\ndropped: %5 by the "
                          "camera, %6 by the recording queue (%7 waiting)")
                           .arg(Clock(ms), limit)
@@ -1031,13 +1072,24 @@ void CapturePanel::RecordFinished(const QString& error, bool cancelled) {
   if (L.record) {
     std::lock_guard lock(L.record->mutex);
     summary = L.record->summary;
+    if (summary) {  // the stream line's last counters are the take's final ones
+      L.record->progress.fps = summary->capture.measured_fps;
+      L.record->progress.driver_dropped = summary->capture.driver_dropped;
+    }
   }
   const QString device = Q(L.record_options.device);
-  view_->SetMessage({});
-  view_->SetPaused(false);
+  // The job has joined its threads: show the take's last frame, then let its viewers go.
+  view_->SetRecording({});
+  PollPreview();
+  StopPreview();
+  if (summary && summary->take.frames_written > 0)
+    view_->SetMessage(summary->take.end_reason == "device_lost"
+                          ? tr("the take's last frame (the camera went away)")
+                          : tr("the take ended: its last frame (Start preview for the camera)"));
   UpdateButtons();
   if (!summary) {  // the job threw before the take began (device, output, format)
     const QString line = error.isEmpty() ? tr("record: ended without a summary") : error;
+    stream_->setText(tr("no preview"));
     if (L.resume_preview) StartPreview();
     SetStatus(line, true);
     recording_->clear();
@@ -1077,7 +1129,6 @@ void CapturePanel::RecordFinished(const QString& error, bool cancelled) {
   for (const std::string& a : summary->stream.adjustments)
     recording_->setText(recording_->text() + tr("\nthe camera adjusted %1").arg(Q(a)));
   ProposeNextOutput();
-  stream_->setText(tr("no preview"));
   // The preview first, so that its start does not hide the take's result line or banner.
   if (L.resume_preview && take.end_reason != "device_lost") StartPreview();
   const bool asked = take.end_reason == "frame_limit" || take.end_reason == "duration_limit" ||
@@ -1140,12 +1191,15 @@ void CapturePanel::ProposeNextOutput() {
 void CapturePanel::UpdateButtons() {
   const bool rec = runner_ && runner_->running();
   const bool has_device = device_ && !DeviceId().isEmpty();
-  preview_->setText(previewing() ? tr("Stop preview") : tr("Start preview"));
+  preview_->setText(rec ? tr("Preview: the take's frames") : previewing() ? tr("Stop preview")
+                                                                          : tr("Start preview"));
   preview_->setEnabled(!rec && has_device);
   record_->setEnabled(!rec && has_device);
   stop_->setEnabled(rec);
+  // The overlay too: the take's detector and layout are fixed when it starts.
   for (QWidget* w : std::initializer_list<QWidget*>{device_, refresh_, format_, size_, fps_, lock_,
-                                                    out_, codec_, seconds_})
+                                                    out_, codec_, seconds_, layout_path_,
+                                                    layout_browse_, detect_, marker_color_})
     w->setEnabled(!rec);
 }
 
@@ -1169,6 +1223,9 @@ QString CapturePanel::detection_text() const { return detections_->text(); }
 QString CapturePanel::layout_text() const { return layout_status_->text(); }
 QImage CapturePanel::preview_image() const { return live_->image; }
 int64_t CapturePanel::preview_frames() const { return live_->shown; }
+int64_t CapturePanel::preview_skipped() const {
+  return std::max<int64_t>(0, live_->last_index + 1 - live_->shown);
+}
 std::vector<int> CapturePanel::detection_counts() const { return live_->detection_counts; }
 int64_t CapturePanel::recorded_frames() const { return live_->recorded_frames; }
 

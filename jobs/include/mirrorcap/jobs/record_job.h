@@ -3,6 +3,8 @@
 // with the live module (MIRRORCAP_BUILD_LIVE).
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -14,6 +16,17 @@
 
 namespace mirrorcap {
 
+// A consumer that watches the take while it records: the GUI's live preview, live marker
+// detection. It is added to the take's pipeline after the recorder, with a queue of its own
+// that drops (keeps the newest frames): however slow it is, it never makes the recorder lose
+// a frame, and what it skipped is counted apart, in its own ConsumerStats (`dropped`). An
+// exception from it ends only that consumer (the job logs it), never the take; it must not
+// call ConsumerQueue::EndCapture. The job holds it (shared) until the capture is joined.
+struct RecordPreviewConsumer {
+  std::shared_ptr<FrameConsumer> consumer;
+  ConsumerOptions queue{.name = "preview", .may_drop = true, .max_frames = 2, .nice = 5};
+};
+
 struct RecordJobOptions {
   std::string device;             // V4L2 device path or libcamera camera id
   StreamRequest request;          // format, size, fps, buffers (0: the camera's)
@@ -23,6 +36,9 @@ struct RecordJobOptions {
   double max_seconds = 0;         // stop after S seconds; 0: no limit
   bool lock_exposure = false;     // lock exposure, gain and white balance first
   int warm_up_frames = -1;        // frames discarded first; -1: 10 with lock_exposure, else 0
+  // Watchers beside the recorder (the CLI has none). Each must be set and its queue must
+  // drop (may_drop); names other than "recording".
+  std::vector<RecordPreviewConsumer> preview_consumers;
   bool Check(std::string* why) const;
 };
 
@@ -37,7 +53,8 @@ struct RecordJobSummary : JobResult {
 // one with a limit. Completed: the take ended as asked (limit or stop) and every frame is in
 // the file; partial: it ended as asked but frames are missing; failed: the camera went away,
 // the disk filled, ... (the file is still finalised). `on_status` (optional) is called about
-// twice a second with the pipeline's counters.
+// twice a second with the pipeline's counters. In CaptureProgress and CaptureSummary the
+// recorder's queue is consumers[0] (queue_frames[0]); the preview consumers follow in order.
 RecordJobSummary RunRecordJob(const RecordJobOptions& options, JobContext& context,
                               const std::function<void(const CaptureProgress&)>& on_status = {});
 

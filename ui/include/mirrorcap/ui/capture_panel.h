@@ -7,8 +7,11 @@
 // banner when the camera goes away during a take (the recorder finalises the file; the
 // panel says so and still hands the take on).
 //
-// The record job opens the camera itself, so the preview stops while a take records (a V4L2
-// device streams to one reader) and resumes after it.
+// The record job opens the camera itself (a V4L2 device streams to one reader), so the panel
+// stops its own preview for a take and hands the preview's and the detector's consumers to
+// the job (RecordJobOptions::preview_consumers): the view keeps showing the camera, the
+// polygons and the detection while the take records, from dropping queues of their own that
+// never cost the take a frame. The panel's preview resumes after the take if it ran before.
 // Thread-safety: GUI thread. The preview runs on the live pipeline's threads and the take on
 // a JobRunner worker; the panel polls both with timers (no Qt object crosses threads).
 
@@ -48,15 +51,15 @@ class CapturePanel : public QWidget {
   // false (and the one-line reason in the status line) when it cannot.
   bool StartPreview();
   void StopPreview();
-  // Starts a take with the form's values (stopping the preview first); false and why when
-  // the form is invalid or a take is running. The take ends at the time limit, on Stop, or
+  // Starts a take with the form's values (stopping the panel's preview first; the view then
+  // shows the take's frames); false and why when the form is invalid or a take is running. The take ends at the time limit, on Stop, or
   // when the camera goes away.
   bool StartRecording();
   // Ends the take; the file is finalised. An open-ended take ends normally; one with a time
   // limit is interrupted (take.json marks it incomplete), as Ctrl-C in `mirrorcap record`.
   void StopRecording();
 
-  bool previewing() const;
+  bool previewing() const;  // the panel's own preview pipeline runs (never during a take)
   bool recording() const;
   // What the operator reads, for tests and the window's status bar.
   QString status_text() const;     // the last action's result or error, one line
@@ -68,7 +71,10 @@ class CapturePanel : public QWidget {
   QString detection_text() const;  // markers found per view, empty when detection is off
   QString layout_text() const;     // the layout.json's views, or why it was not read
   QImage preview_image() const;    // the newest preview frame (RGB32), null before any
-  int64_t preview_frames() const;  // preview frames shown since the preview started
+  // Preview frames shown since the preview (or the take) started, and the frames of that
+  // stream it did not show (it shows the newest; display only, never the take's drops).
+  int64_t preview_frames() const;
+  int64_t preview_skipped() const;
   // Markers found per layout view in the newest detected frame; empty when none ran.
   std::vector<int> detection_counts() const;
   // Frames the running (or last) take has handed to the writer, from the job's status.
@@ -92,6 +98,9 @@ class CapturePanel : public QWidget {
   void SizeChanged();
   void LayoutChanged();
   void RestartPreviewIfRunning();
+  // New preview and (when asked) detector consumers in live_, counters reset, for the next
+  // stream: the panel's preview pipeline or the record job's.
+  void MakeViewers();
   void ShowLockIntent();  // the lock line before a stream reports what it held
   void PollPreview();
   void PollRecording();
@@ -114,6 +123,7 @@ class CapturePanel : public QWidget {
   QComboBox* size_ = nullptr;
   QComboBox* fps_ = nullptr;
   QLineEdit* layout_path_ = nullptr;
+  QPushButton* layout_browse_ = nullptr;
   QCheckBox* lock_ = nullptr;
   QCheckBox* detect_ = nullptr;
   QLineEdit* marker_color_ = nullptr;
