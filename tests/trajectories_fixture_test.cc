@@ -17,6 +17,7 @@
 #include "mirrorcap/calib/target.h"
 #include "mirrorcap/sim/simulator.h"
 #include "mirrorcap/tracking/detector.h"
+#include "mirrorcap/trajectories/calibration_uncertainty.h"
 #include "mirrorcap/trajectories/triangulation.h"
 
 namespace mirrorcap {
@@ -109,6 +110,26 @@ TEST_P(TrajectoriesFixture, ThreeDErrorAgainstGroundTruthWithCalibratedRig) {
   EXPECT_GT(est.valid, 0.8 * est.candidates);
   EXPECT_LT(est.rms_mm, c.max_rms_mm);
   EXPECT_LT(est.max_mm, 1.5);  // every point reported valid
+
+  // The calibration's own uncertainty at the points (from its stddev) against what this
+  // calibration's error does: the same observations through the calibrated and the true rig.
+  const int nf = static_cast<int>(take.frames.size());
+  const Trajectories t_est = TriangulateTracks(calibrated.rig, obs, take.labels, nf, 30, {});
+  const Trajectories t_gt = TriangulateTracks(take.rig.rig, obs, take.labels, nf, 30, {});
+  const CalibrationUncertainty u = EstimateCalibrationUncertainty(calibrated.rig, calibrated.rig.stddev, t_est);
+  ASSERT_TRUE(u.available()) << "the calibrated rig carries its stddev";
+  double sum2 = 0;
+  int n = 0;
+  for (size_t i = 0; i < t_est.points.size(); ++i)
+    if (t_est.points[i].status == PointStatus::kMeasured && t_gt.points[i].status == PointStatus::kMeasured)
+      sum2 += (t_est.points[i].position_mm - t_gt.points[i].position_mm).squaredNorm(), ++n;
+  const double from_calibration_mm = std::sqrt(sum2 / std::max(1, n));
+  std::printf("[%s] %s | the calibration's actual effect: RMS %.3f mm over %d points\n", c.name,
+              DescribeCalibrationUncertainty(u).c_str(), from_calibration_mm, n);
+  // One calibration is one draw: its effect is of the order the deviations say, never far
+  // beyond it (an over-confident stddev would claim sub-0.1 mm where the rig is 1 mm off).
+  EXPECT_GT(u.median_mm, 0.0);
+  EXPECT_LT(from_calibration_mm, 5 * u.p95_mm);
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, TrajectoriesFixture,

@@ -3,7 +3,8 @@ find_package(Ceres 2 REQUIRED)
 mirrorcap_add_test(trajectories_test
   SOURCES trajectories_triangulation_test.cc trajectories_postprocess_test.cc
           trajectories_export_test.cc frame_review_test.cc
-  LIBS mirrorcap_trajectories Ceres::ceres)
+          trajectories_uncertainty_test.cc
+  LIBS mirrorcap_trajectories Ceres::ceres nlohmann_json::nlohmann_json)
 target_include_directories(trajectories_test PRIVATE ${PROJECT_SOURCE_DIR}/reconstruction/trajectories/src)
 mirrorcap_add_test(trajectories_cli_test
   SOURCES trajectories_cli_test.cc

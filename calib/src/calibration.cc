@@ -564,6 +564,7 @@ void RigCalibration::Results() {
       result.stddev[layout.views[v].name + ".d_mm"] = ba.d_stddev_mm[v];
     }
   }
+  result.rig.stddev = result.stddev;  // the rig carries its uncertainty (rig.json, sessions)
 }
 
 }  // namespace
@@ -583,16 +584,12 @@ CalibrationResult CalibrateRig(const std::vector<FrameDetections>& detections,
 }
 
 json CalibrationResult::ToJson() const {
-  json j = RigToJson(rig);
+  Rig with_stddev = rig;
+  with_stddev.stddev = stddev;  // (Results sets rig.stddev too; a result built by hand may not)
+  json j = RigToJson(with_stddev);
+  if (!j.contains("stddev")) j["stddev"] = json::object();
   j["rms_px"] = rms_px;
   j["frames_used"] = frames_used;
-  json sd = json::object();
-  for (const auto& [name, value] : stddev) {
-    const auto dot = name.find('.');
-    if (dot == std::string::npos) sd[name] = value;
-    else sd[name.substr(0, dot)][name.substr(dot + 1)] = value;
-  }
-  j["stddev"] = sd;
   std::vector<int> dropped;
   for (const auto& f : frames)
     if (f.dropped) dropped.push_back(f.frame);

@@ -164,6 +164,20 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
     }
     rig.views.push_back(view);
   }
+  // Informative: entries that are no finite non-negative number are left out, not refused.
+  if (j.contains("stddev") && j["stddev"].is_object()) {
+    auto keep = [&rig](const std::string& name, const json& v) {
+      if (v.is_number() && std::isfinite(v.get<double>()) && v.get<double>() >= 0)
+        rig.stddev[name] = v.get<double>();
+    };
+    for (auto it = j["stddev"].begin(); it != j["stddev"].end(); ++it) {
+      if (it.value().is_object())
+        for (auto jt = it.value().begin(); jt != it.value().end(); ++jt)
+          keep(it.key() + "." + jt.key(), jt.value());
+      else
+        keep(it.key(), it.value());
+    }
+  }
   return rig;
 }
 
@@ -205,6 +219,15 @@ json RigToJson(const Rig& rig) {
     views.push_back(jv);
   }
   j["views"] = views;
+  if (!rig.stddev.empty()) {
+    json sd = json::object();
+    for (const auto& [name, value] : rig.stddev) {
+      const auto dot = name.find('.');
+      if (dot == std::string::npos) sd[name] = value;
+      else sd[name.substr(0, dot)][name.substr(dot + 1)] = value;
+    }
+    j["stddev"] = sd;
+  }
   return j;
 }
 

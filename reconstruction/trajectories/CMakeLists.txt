@@ -11,6 +11,7 @@ add_library(mirrorcap_trajectories
   src/reconstruct.cc
   src/session_input.cc
   src/frame_review.cc
+  src/calibration_uncertainty.cc
 )
 target_include_directories(mirrorcap_trajectories
   PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include

@@ -244,13 +244,14 @@ void ReviewPanel::Finished(const QString& error, bool cancelled) {
   }
   result_ = r;
   const Trajectories& t = *r->trajectories;
-  status_->setText(tr("%1 markers over %2 frames, %3 frame: %4.\n"
+  status_->setText(tr("%1 markers over %2 frames, %3 frame: %4.\n%5.\n"
                       "Click a point to select its marker and correct it; click a plot to go "
                       "to that frame.")
                        .arg(t.marker_count())
                        .arg(t.frame_count)
                        .arg(Q(t.frame_name))
-                       .arg(Q(r->summary.message)));
+                       .arg(Q(r->summary.message))
+                       .arg(Q(DescribeCalibrationUncertainty(r->summary.result.calibration))));
   cloud_->SetTrajectories(r->trajectories);
   cloud_->SetFrame(presenter_->frame());
   const QString sel = Q(presenter_->selected());

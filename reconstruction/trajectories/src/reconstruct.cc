@@ -60,6 +60,8 @@ ReconstructResult Reconstruct(const ReconstructInput& input, const ReconstructOp
     r.quality = ComputeMarkerQuality(t);
     return r;
   }
+  // Before smoothing and the head frame: the points as measured, in the camera frame.
+  r.calibration = EstimateCalibrationUncertainty(input.rig, input.rig.stddev, t);
   if (options.smooth_hz > 0) {
     SmoothingOptions smoothing;
     smoothing.cutoff_hz = options.smooth_hz;
@@ -107,6 +109,7 @@ std::string DescribeReconstruction(const ReconstructResult& r) {
                   r.gaps.gaps_filled, r.gaps.points_filled, r.gaps.gaps_left);
     out += buf;
   }
+  out += DescribeCalibrationUncertainty(r.calibration) + "\n";
   if (r.head.reference_frame >= 0) {
     std::snprintf(buf, sizeof(buf),
                   "head frame: reference frame %d, fit RMS median %.3f mm max %.3f mm, %d "

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -47,6 +48,10 @@ struct Rig {
   cv::Size image_size;
   CameraIntrinsics camera;
   std::vector<RigView> views;
+  // The calibration's 1-sigma deviations as rig.json's `stddev` has them (mirrorcap calibrate
+  // writes fx, fy, cx, cy, k1..k3 and per mirror view {normal_deg, d_mm}), flattened to "fx",
+  // ..., "left.d_mm"; empty when unknown. Read and written with the rig, so a session keeps it.
+  std::map<std::string, double> stddev;
 
   // Index of the named view, or -1.
   int ViewIndex(const std::string& name) const;

@@ -12,6 +12,7 @@
 
 #include "mirrorcap/calib/rig.h"
 #include "mirrorcap/tracking/tracks.h"
+#include "mirrorcap/trajectories/calibration_uncertainty.h"
 #include "mirrorcap/trajectories/postprocess.h"
 #include "mirrorcap/trajectories/triangulation.h"
 #include "mirrorcap/trajectories/trajectories.h"
@@ -52,6 +53,9 @@ struct ReconstructResult {
   SmoothingSummary smoothing;
   GapFillSummary gaps;
   HeadFrameSummary head;
+  // What the rig's own uncertainty does to the measured points (camera frame; from the rig's
+  // stddev; not available without it).
+  CalibrationUncertainty calibration;
   bool IsUsable() const { return termination == ReconstructTermination::kSuccess; }
 };
 
