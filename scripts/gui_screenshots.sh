@@ -55,6 +55,21 @@ for size in 1920x1080 1366x768; do
       --size "$size" --screenshot "$out/${name}_${size}.png" 2>/dev/null | grep -v '^$' || true
   done
 done
+# Capture mode against the emulated V4L2 camera (tests/fake_v4l2, LD_PRELOAD) playing the
+# fixture's frames, with the layout and live marker detection over the preview.
+fake=$build/tests/libmirrorcap_fake_v4l2.so
+if [ -f "$fake" ]; then
+  frames=$out/.fake-frames
+  rm -rf "$frames" && mkdir -p "$frames" && cp "$face"/frame_*.png "$frames"/
+  for size in 1920x1080 1366x768; do
+    MIRRORCAP_V4L2_DEVICES=/dev/fake-video0 LD_PRELOAD=$fake FAKE_V4L2_SOURCE=$frames \
+      FAKE_V4L2_FORMATS=YUYV FAKE_V4L2_SIZES=640x360 FAKE_V4L2_FPS=30 \
+      xvfb-run -a -s "-screen 0 ${size}x24" "$build/mirrorcap-gui" \
+      --do "mode_capture,fill:capture_layout=$face/layout.json,click:capture_detect,click:capture_preview" \
+      --size "$size" --screenshot "$out/capture_${size}.png" 2>/dev/null | grep -v '^$' || true
+  done
+  rm -rf "$frames"
+fi
 # HiDPI: 200 % scaling (QT_SCALE_FACTOR=2) on a 3840x2160 screen: an image pixel covers
 # several device pixels and must come out as a sharp square, the text at twice the pixels.
 session=$out/take01
