@@ -4,6 +4,7 @@
 #include <dlfcn.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
@@ -21,6 +22,20 @@ namespace live_test {
 inline constexpr const char* kFakeDevice = "/dev/fake-video0";
 
 inline bool EmulationLoaded() { return dlsym(RTLD_DEFAULT, "mirrorcap_fake_v4l2_loaded") != nullptr; }
+
+// For a test program's main: re-executes the program with the V4L2 emulation (`library`) in
+// LD_PRELOAD unless it is loaded already, so the tests run the same from ctest and by hand.
+// Returns only if no re-execution was needed (or one already happened); exits 1 if execv fails.
+inline void PreloadEmulationOrReexec(const char* library, char** argv) {
+  if (EmulationLoaded() || std::getenv("MIRRORCAP_LIVE_REEXEC")) return;
+  std::string preload = library;
+  if (const char* old = std::getenv("LD_PRELOAD")) preload += std::string(":") + old;
+  setenv("LD_PRELOAD", preload.c_str(), 1);
+  setenv("MIRRORCAP_LIVE_REEXEC", "1", 1);
+  execv("/proc/self/exe", argv);
+  std::perror("cannot re-execute with the V4L2 emulation");
+  std::exit(1);
+}
 
 // Sets FAKE_V4L2_* variables for one test and restores them afterwards. The emulated device
 // reads them when it is opened.

@@ -558,15 +558,7 @@ TEST_F(Capture, RecordedTakeOpensInTheCorrectionWorkspace) {
 
 int main(int argc, char** argv) {
   // The emulated camera must be in the process before anything opens a device.
-  if (!dlsym(RTLD_DEFAULT, "mirrorcap_fake_v4l2_loaded") && !std::getenv("MIRRORCAP_LIVE_REEXEC")) {
-    std::string preload = MIRRORCAP_FAKE_V4L2_LIB;
-    if (const char* old = std::getenv("LD_PRELOAD")) preload += std::string(":") + old;
-    setenv("LD_PRELOAD", preload.c_str(), 1);
-    setenv("MIRRORCAP_LIVE_REEXEC", "1", 1);
-    execv("/proc/self/exe", argv);
-    std::perror("ui_capture_test: cannot re-execute with the V4L2 emulation");
-    return 1;
-  }
+  live_test::PreloadEmulationOrReexec(MIRRORCAP_FAKE_V4L2_LIB, argv);
   // The emulated device is not a /dev/video* node: the enumeration probes it by name.
   setenv("MIRRORCAP_V4L2_DEVICES", live_test::kFakeDevice, 1);
   ::testing::InitGoogleTest(&argc, argv);

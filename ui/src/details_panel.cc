@@ -29,13 +29,13 @@
 #include "mirrorcap/ui/job_runner.h"
 #include "mirrorcap/ui/presenter.h"
 #include "option_form.h"
+#include "ui_text.h"
 
 namespace fs = std::filesystem;
 
 namespace mirrorcap::ui {
 
 namespace {
-QString Q(const std::string& s) { return QString::fromStdString(s); }
 
 std::string Indexed(const char* pattern, int i) {
   char buf[64];
@@ -50,12 +50,6 @@ cv::Mat To8Bit(const cv::Mat& bgr) {
   return out;
 }
 
-QImage ToQImage(const cv::Mat& bgr8) {
-  cv::Mat bgra;
-  cv::cvtColor(bgr8, bgra, bgr8.channels() == 1 ? cv::COLOR_GRAY2BGRA : cv::COLOR_BGR2BGRA);
-  // Format_RGB32 is 0xffRRGGBB: B, G, R, A bytes on little-endian machines, as BGRA is.
-  return QImage(bgra.data, bgra.cols, bgra.rows, int(bgra.step), QImage::Format_RGB32).copy();
-}
 
 // Pixels the registration did not trust (confidence < 0.5 inside the mask) tinted magenta.
 cv::Mat Overlay(const cv::Mat& bgr8, const cv::Mat& confidence, const cv::Mat& mask) {
@@ -280,12 +274,12 @@ bool DetailsPanel::Compute() {
     luma.convertTo(grey, CV_8U, 127.5 / kRatioDisplayRange, 127.5 - 127.5 / kRatioDisplayRange);
     cv::Mat grey3;
     cv::cvtColor(grey, grey3, cv::COLOR_GRAY2BGR);
-    res->neutral = ToQImage(n);
-    res->warped = ToQImage(warped);
-    res->ratio_image = ToQImage(grey3);
-    res->normal = ToQImage(normal(box));
-    res->ratio_overlay = ToQImage(Overlay(grey3, conf, mask));
-    res->warped_overlay = ToQImage(Overlay(warped, conf, mask));
+    res->neutral = BgrToQImage(n);
+    res->warped = BgrToQImage(warped);
+    res->ratio_image = BgrToQImage(grey3);
+    res->normal = BgrToQImage(normal(box));
+    res->ratio_overlay = BgrToQImage(Overlay(grey3, conf, mask));
+    res->warped_overlay = BgrToQImage(Overlay(warped, conf, mask));
     return "";
   });
   return true;

@@ -23,24 +23,11 @@
 #include "mirrorcap/ui/job_runner.h"
 #include "mirrorcap/ui/presenter.h"
 #include "option_form.h"
+#include "ui_text.h"
 
 namespace mirrorcap::ui {
 
 namespace {
-QString Q(const std::string& s) { return QString::fromStdString(s); }
-std::string S(const QString& s) { return s.toStdString(); }
-
-// One shell word (single-quoted when it holds anything but safe characters).
-QString ShellWord(const QString& s) {
-  static const QString safe = QStringLiteral(
-      "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-./=:,+@%");
-  bool plain = !s.isEmpty();
-  for (QChar c : s) plain = plain && safe.contains(c);
-  if (plain) return s;
-  QString q = s;
-  q.replace('\'', QStringLiteral("'\\''"));
-  return '\'' + q + '\'';
-}
 QString Num(double x) { return QString::number(x, 'g', 15); }
 
 QStringList SettingLines(const QPlainTextEdit* edit) {

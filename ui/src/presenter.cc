@@ -24,6 +24,7 @@
 #include "mirrorcap/tracking/association.h"
 #include "mirrorcap/tracking/detector.h"
 #include "mirrorcap/trajectories/frame_review.h"
+#include "ui_text.h"
 
 namespace fs = std::filesystem;
 
@@ -59,22 +60,6 @@ size_t CacheBudgetBytes() {
   return std::clamp(AvailableMemoryBytes() / 4, 256 * kMiB, 8192 * kMiB);
 }
 
-// Format_RGB32 (bytes B, G, R, 0xff: what cv::COLOR_BGR2BGRA writes) is the raster paint
-// engine's native format: painting it converts nothing, where an RGB888 image is converted
-// whole on every drawImage (measured: the largest cost of a cached scrub step).
-QImage ToQImage(const cv::Mat& bgr) {
-  cv::Mat src = bgr;
-  if (src.depth() == CV_16U) src.convertTo(src, CV_8U, 1.0 / 256.0);
-  QImage out(src.cols, src.rows, QImage::Format_RGB32);
-  cv::Mat dst(src.rows, src.cols, CV_8UC4, out.bits(), size_t(out.bytesPerLine()));
-  if (src.channels() == 1)
-    cv::cvtColor(src, dst, cv::COLOR_GRAY2BGRA);
-  else if (src.channels() == 4)
-    src.copyTo(dst);
-  else
-    cv::cvtColor(src, dst, cv::COLOR_BGR2BGRA);
-  return out;
-}
 }  // namespace
 
 // Decodes frames on its own thread: the newest request wins (stale ones are dropped), frames
@@ -154,7 +139,7 @@ class FrameLoader {
       }
       try {
         cv::Mat bgr = Load(*source, frame, false);
-        deliver_(frame, ToQImage(bgr), bgr, {});
+        deliver_(frame, BgrToQImage(bgr), bgr, {});
       } catch (const std::exception& e) {
         deliver_(frame, {}, {}, QString::fromStdString(e.what()));
         continue;
