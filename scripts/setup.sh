@@ -12,7 +12,7 @@ packages=(
   libavcodec-dev libavformat-dev libavutil-dev libswscale-dev ffmpeg
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
-  xvfb xauth
+  xvfb xauth xdotool imagemagick   # looking at the GUI as a user: real key/mouse events, screenshots
   opencv-doc
   clang libfuzzer-14-dev   # scripts/fuzz.sh (libFuzzer targets) and scripts/sanitize.sh
   # The animated face (reconstruction/animation): meshes, glTF, headless EGL on Mesa's llvmpipe

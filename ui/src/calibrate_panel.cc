@@ -134,6 +134,8 @@ CalibratePanel::CalibratePanel(QWidget* parent) : QWidget(parent), runner_(new J
   // Centre: the selected frame's corners over the frame table.
   auto* centre = new QSplitter(Qt::Vertical, split);
   corners_ = new ImageTile(tr("Detected corners"), centre);
+  corners_->SetPlaceholder(tr("After Calibrate: the selected frame with each view's detected "
+                              "corners"));
   frames_ = new QTableWidget(centre);
   frames_->setObjectName("calib_frames");
   frames_->setSelectionBehavior(QAbstractItemView::SelectRows);
@@ -147,6 +149,7 @@ CalibratePanel::CalibratePanel(QWidget* parent) : QWidget(parent), runner_(new J
   // Right: residuals and the rig.
   auto* tabs = new QTabWidget(split);
   residuals_ = new ImageTile(tr("Residuals per view and frame"), tabs);
+  residuals_->SetPlaceholder(tr("After Calibrate: the reprojection residuals per view and frame"));
   sketch_ = new RigSketch(tabs);
   tabs->addTab(sketch_, tr("Rig"));
   tabs->addTab(residuals_, tr("Residuals"));

@@ -52,7 +52,8 @@ void ImageTile::paintEvent(QPaintEvent*) {
              caption_);
   const QRect area(4, line + 2, width() - 8, height() - 2 * line - 4);
   if (image_.isNull() || area.width() < 4 || area.height() < 4) {
-    p.drawText(area, Qt::AlignCenter, tr("not computed"));
+    p.drawText(area, Qt::AlignCenter | Qt::TextWordWrap,
+               placeholder_.isEmpty() ? tr("not computed") : placeholder_);
     return;
   }
   const QSize s = image_.size().scaled(area.size(), Qt::KeepAspectRatio);

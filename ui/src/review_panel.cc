@@ -263,6 +263,7 @@ void ReviewPanel::Finished(const QString& error, bool cancelled) {
 
 void ReviewPanel::PlotMarker(const QString& marker) {
   plotted_ = marker;
+  cloud_->SetSelected(marker);  // the plotted marker is the one ringed in the view
   stretches_ = gaps_ = 0;
   if (!result_) return;
   const Trajectories& t = *result_->trajectories;

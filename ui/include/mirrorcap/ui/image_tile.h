@@ -13,6 +13,8 @@ class ImageTile : public QWidget {
  public:
   ImageTile(const QString& title, QWidget* parent = nullptr);
   void SetImage(const QImage& image, const QString& caption);
+  // What the tile says while it has no image (default "not computed").
+  void SetPlaceholder(const QString& text) { placeholder_ = text; update(); }
   const QImage& image() const { return image_; }
   QSize sizeHint() const override { return {360, 300}; }
 
@@ -20,7 +22,7 @@ class ImageTile : public QWidget {
   void paintEvent(QPaintEvent*) override;
 
  private:
-  QString title_, caption_;
+  QString title_, caption_, placeholder_;
   QImage image_;
 };
 
