@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include <Eigen/Cholesky>
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -142,4 +143,72 @@ TEST(RigStddev, ReadWithTheRigAndWrittenBack) {
   // Without stddev none is written.
   rig.stddev.clear();
   EXPECT_FALSE(RigToJson(rig).contains("stddev"));
+}
+
+// With the rig's joint covariance: correlated terms (a mirror's tilt against its offset, fx
+// against cx) are followed, against a Monte Carlo drawing from that covariance; a correlation
+// that makes two errors cancel gives less than the same deviations taken as independent.
+TEST(CalibrationUncertainty, FollowsTheJointCovarianceWithItsCorrelations) {
+  Rig rig = mirrorcap::testing::MakeRig();
+  const Trajectories t = MeasuredFace(rig, 80);
+  rig.covariance_parameters = {"fx", "cx", "left.nx", "left.d_mm"};
+  // Deviations 1.5 px, 0.8 px, 0.003 (about 0.17 deg), 0.3 mm; fx-cx +0.5, nx-d -0.9.
+  const double sd[4] = {1.5, 0.8, 0.003, 0.3};
+  const double corr[4][4] = {{1, 0.5, 0, 0}, {0.5, 1, 0, 0}, {0, 0, 1, -0.9}, {0, 0, -0.9, 1}};
+  Eigen::Matrix4d C;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) C(i, j) = corr[i][j] * sd[i] * sd[j];
+  rig.covariance.assign(C.data(), C.data() + 16);  // symmetric: row- and column-major agree
+  const CalibrationUncertainty u = EstimateCalibrationUncertainty(rig, {}, t);
+  ASSERT_TRUE(u.available());
+  EXPECT_TRUE(u.from_covariance);
+  EXPECT_NE(DescribeCalibrationUncertainty(u).find("covariance"), std::string::npos);
+
+  // Monte Carlo: rigs drawn from C (Cholesky), the points re-triangulated from their pixels.
+  const Eigen::Matrix4d L = C.llt().matrixL();
+  std::mt19937 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  std::vector<double> sum2(t.points.size(), 0.0);
+  const int draws = 600;
+  for (int d = 0; d < draws; ++d) {
+    const Eigen::Vector4d z(g(rng), g(rng), g(rng), g(rng));
+    const Eigen::Vector4d dp = L * z;
+    Rig r = rig;
+    r.camera.fx += dp[0];
+    r.camera.cx += dp[1];
+    auto& plane = *r.views[1].plane;
+    plane.normal.x() += dp[2];
+    plane.normal.normalize();
+    plane.d_mm += dp[3];
+    for (size_t k = 0; k < t.points.size(); ++k) {
+      const Point3D& p = t.points[k];
+      if (p.status != PointStatus::kMeasured) continue;
+      std::vector<ViewObservation> obs;
+      for (int v = 0; v < 3; ++v)
+        if (p.views_used & (1u << v)) obs.push_back({v, *rig.Project(v, p.position_mm)});
+      Eigen::Vector3d x;
+      if (TriangulateLinear(r, obs, &x)) sum2[k] += (x - p.position_mm).squaredNorm();
+    }
+  }
+  std::vector<double> rms;
+  for (size_t k = 0; k < t.points.size(); ++k)
+    if (t.points[k].status == PointStatus::kMeasured) rms.push_back(std::sqrt(sum2[k] / draws));
+  std::sort(rms.begin(), rms.end());
+  const double mc = rms[rms.size() / 2];
+  EXPECT_NEAR(u.median_mm, mc, 0.15 * mc) << "estimate " << u.median_mm << " mm, Monte Carlo " << mc;
+
+  // The correlations matter, both ways: a point's variance is linear in them, so the same
+  // deviations with the correlations' signs flipped lie on the other side of the independent
+  // answer (here the tilt and the offset add up; flipped, they cancel).
+  Rig independent = rig, flipped = rig;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      independent.covariance[i * 4 + j] = i == j ? C(i, i) : 0.0;
+      flipped.covariance[i * 4 + j] = i == j ? C(i, i) : -C(i, j);
+    }
+  const double ind = EstimateCalibrationUncertainty(independent, {}, t).median_mm;
+  const double flip = EstimateCalibrationUncertainty(flipped, {}, t).median_mm;
+  EXPECT_GT(std::abs(u.median_mm - ind), 0.05 * ind);
+  EXPECT_LT(std::min(u.median_mm, flip), ind);
+  EXPECT_GT(std::max(u.median_mm, flip), ind);
 }

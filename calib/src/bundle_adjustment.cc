@@ -123,7 +123,8 @@ BaResult SolveBundleAdjustment(BaProblem& p, const BaOptions& options) {
       blocks.push_back(&p.planes[v][3]);
     }
     std::vector<std::pair<const double*, const double*>> pairs;
-    for (const double* b : blocks) pairs.emplace_back(b, b);
+    for (size_t i = 0; i < blocks.size(); ++i)
+      for (size_t j = i; j < blocks.size(); ++j) pairs.emplace_back(blocks[i], blocks[j]);
     bool computed = !blocks.empty() && covariance->Compute(pairs, &problem);
     if (!computed && !blocks.empty()) {
       cov_options.algorithm_type = ceres::DENSE_SVD;
@@ -152,6 +153,41 @@ BaResult SolveBundleAdjustment(BaProblem& p, const BaOptions& options) {
         // The sphere's tangent space is in radians of rotation of the normal.
         result.normal_stddev_deg[v] = std::sqrt(std::max(0.0, (cov_n[0] + cov_n[3]) * sigma2)) * 180.0 / M_PI;
         result.d_stddev_mm[v] = std::sqrt(std::max(0.0, cov_d * sigma2));
+      }
+      // The joint covariance over the blocks, for turning it into mm at the points with its
+      // correlations (a mirror's tilt and offset partly cancel; the deviations alone err high).
+      std::vector<int> size, offset;
+      int n = 0;
+      for (size_t b = 0; b < blocks.size(); ++b) {
+        size.push_back(problem.ParameterBlockSize(blocks[b]));
+        offset.push_back(n);
+        n += size.back();
+      }
+      static const char* kNames[9] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+      if (!options.fix_intrinsics)
+        for (const char* name : kNames) result.covariance_parameters.push_back(name);
+      for (size_t v = 0; v < p.planes.size(); ++v) {
+        if (!plane_used[v]) continue;
+        for (const char* c : {".nx", ".ny", ".nz"})
+          result.covariance_parameters.push_back("v" + std::to_string(v) + c);
+        result.covariance_parameters.push_back("v" + std::to_string(v) + ".d_mm");
+      }
+      result.covariance.assign(size_t(n) * n, 0.0);
+      std::vector<double> block;
+      for (size_t i = 0; i < blocks.size(); ++i)
+        for (size_t j = i; j < blocks.size(); ++j) {
+          block.assign(size_t(size[i]) * size[j], 0.0);
+          if (!covariance->GetCovarianceBlock(blocks[i], blocks[j], block.data())) continue;
+          for (int r = 0; r < size[i]; ++r)
+            for (int c = 0; c < size[j]; ++c) {
+              const double x = block[size_t(r) * size[j] + c] * sigma2;
+              result.covariance[size_t(offset[i] + r) * n + offset[j] + c] = x;
+              result.covariance[size_t(offset[j] + c) * n + offset[i] + r] = x;
+            }
+        }
+      if (int(result.covariance_parameters.size()) != n) {  // a layout this code does not know
+        result.covariance_parameters.clear();
+        result.covariance.clear();
       }
     }
   }

@@ -54,6 +54,11 @@ struct BaResult {
   std::vector<double> normal_stddev_deg;  // per view (0 for the front)
   std::vector<double> d_stddev_mm;        // per view
   bool has_stddev = false;
+  // The joint covariance (scaled like the deviations) of the camera's 9 terms (when adjusted)
+  // and, per adjusted mirror v, its normal's 3 ambient components and d: parameter names
+  // "fx".."k3", "v<index>.nx", "v<index>.ny", "v<index>.nz", "v<index>.d_mm"; row-major.
+  std::vector<std::string> covariance_parameters;
+  std::vector<double> covariance;
 };
 
 BaResult SolveBundleAdjustment(BaProblem& problem, const BaOptions& options);

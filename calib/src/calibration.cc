@@ -1,6 +1,7 @@
 #include "mirrorcap/calib/calibration.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <mutex>
 #include <numeric>
@@ -565,6 +566,17 @@ void RigCalibration::Results() {
     }
   }
   result.rig.stddev = result.stddev;  // the rig carries its uncertainty (rig.json, sessions)
+  // ... and its joint covariance, the bundle adjustment's "v<index>." names made view names.
+  for (const std::string& name : ba.covariance_parameters) {
+    std::string out = name;
+    if (name.size() > 1 && name[0] == 'v' && std::isdigit(static_cast<unsigned char>(name[1]))) {
+      const auto dot = name.find('.');
+      out = layout.views[std::stoi(name.substr(1, dot - 1))].name;
+      out.append(name, dot, std::string::npos);
+    }
+    result.rig.covariance_parameters.push_back(out);
+  }
+  result.rig.covariance = ba.covariance;
 }
 
 }  // namespace

@@ -178,6 +178,27 @@ Rig RigFromJson(const json& j, const std::string& ctx) {
         keep(it.key(), it.value());
     }
   }
+  // Informative too: a covariance that is not a finite square matrix over named parameters is
+  // left out.
+  if (j.contains("covariance") && j["covariance"].is_object() &&
+      j["covariance"].contains("parameters") && j["covariance"]["parameters"].is_array() &&
+      j["covariance"].contains("matrix") && j["covariance"]["matrix"].is_array()) {
+    const json& names = j["covariance"]["parameters"];
+    const json& rows = j["covariance"]["matrix"];
+    const size_t n = names.size();
+    bool ok = n > 0 && n <= 64 && rows.size() == n;
+    std::vector<std::string> parameters;
+    std::vector<double> matrix;
+    for (size_t i = 0; ok && i < n; ++i) {
+      ok = names[i].is_string() && rows[i].is_array() && rows[i].size() == n;
+      if (ok) parameters.push_back(names[i].get<std::string>());
+      for (size_t k = 0; ok && k < n; ++k) {
+        ok = rows[i][k].is_number() && std::isfinite(rows[i][k].get<double>());
+        if (ok) matrix.push_back(rows[i][k].get<double>());
+      }
+    }
+    if (ok) rig.covariance_parameters = std::move(parameters), rig.covariance = std::move(matrix);
+  }
   return rig;
 }
 
@@ -227,6 +248,13 @@ json RigToJson(const Rig& rig) {
       else sd[name.substr(0, dot)][name.substr(dot + 1)] = value;
     }
     j["stddev"] = sd;
+  }
+  const size_t n = rig.covariance_parameters.size();
+  if (n > 0 && rig.covariance.size() == n * n) {
+    json rows = json::array();
+    for (size_t i = 0; i < n; ++i)
+      rows.push_back(std::vector<double>(rig.covariance.begin() + i * n, rig.covariance.begin() + (i + 1) * n));
+    j["covariance"] = {{"parameters", rig.covariance_parameters}, {"matrix", rows}};
   }
   return j;
 }

@@ -52,6 +52,12 @@ struct Rig {
   // writes fx, fy, cx, cy, k1..k3 and per mirror view {normal_deg, d_mm}), flattened to "fx",
   // ..., "left.d_mm"; empty when unknown. Read and written with the rig, so a session keeps it.
   std::map<std::string, double> stddev;
+  // The calibration's joint covariance (mirrorcap calibrate writes it as rig.json's
+  // `covariance`: {"parameters": [...], "matrix": [[...], ...]}): parameters "fx".."k3" and per
+  // mirror "<view>.nx", "<view>.ny", "<view>.nz" (the normal's components) and "<view>.d_mm";
+  // row-major, n x n. Empty when unknown; carried like `stddev`.
+  std::vector<std::string> covariance_parameters;
+  std::vector<double> covariance;
 
   // Index of the named view, or -1.
   int ViewIndex(const std::string& name) const;
