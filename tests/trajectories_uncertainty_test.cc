@@ -40,6 +40,32 @@ Trajectories MeasuredFace(const Rig& rig, int n) {
   return t;
 }
 
+// Adds each measured point's squared displacement when re-triangulated through `drawn` from
+// the pixels `nominal` projects it to; counts the points that triangulated.
+void AddDisplacements(const Rig& nominal, const Rig& drawn, const Trajectories& t,
+                      std::vector<double>* sum2, std::vector<int>* count) {
+  for (size_t k = 0; k < t.points.size(); ++k) {
+    const Point3D& p = t.points[k];
+    if (p.status != PointStatus::kMeasured) continue;
+    std::vector<ViewObservation> obs;
+    for (int v = 0; v < 3; ++v)
+      if (p.views_used & (1u << v)) obs.push_back({v, *nominal.Project(v, p.position_mm)});
+    Eigen::Vector3d x;
+    if (!TriangulateLinear(drawn, obs, &x)) continue;
+    (*sum2)[k] += (x - p.position_mm).squaredNorm();
+    ++(*count)[k];
+  }
+}
+
+// The median over the points of their RMS displacement.
+double MedianRms(const std::vector<double>& sum2, const std::vector<int>& count) {
+  std::vector<double> rms;
+  for (size_t k = 0; k < sum2.size(); ++k)
+    if (count[k]) rms.push_back(std::sqrt(sum2[k] / count[k]));
+  std::sort(rms.begin(), rms.end());
+  return rms[rms.size() / 2];
+}
+
 // The per-point RMS displacement over `draws` rigs drawn from `stddev` (independent Gaussian
 // terms; a normal tilted by a Gaussian in each of the two directions across it, σ/√2 each),
 // re-triangulated from the nominal pixels; the median over the points.
@@ -66,23 +92,9 @@ double MonteCarloMedianMm(const Rig& rig, const std::map<std::string, double>& s
         v.plane->normal = (n + g(rng) * s * e1 + g(rng) * s * e2).normalized();
       }
     }
-    for (size_t k = 0; k < t.points.size(); ++k) {
-      const Point3D& p = t.points[k];
-      if (p.status != PointStatus::kMeasured) continue;
-      std::vector<ViewObservation> obs;
-      for (int v = 0; v < 3; ++v)
-        if (p.views_used & (1u << v)) obs.push_back({v, *rig.Project(v, p.position_mm)});
-      Eigen::Vector3d x;
-      if (!TriangulateLinear(r, obs, &x)) continue;
-      sum2[k] += (x - p.position_mm).squaredNorm();
-      ++count[k];
-    }
+    AddDisplacements(rig, r, t, &sum2, &count);
   }
-  std::vector<double> rms;
-  for (size_t k = 0; k < sum2.size(); ++k)
-    if (count[k]) rms.push_back(std::sqrt(sum2[k] / count[k]));
-  std::sort(rms.begin(), rms.end());
-  return rms[rms.size() / 2];
+  return MedianRms(sum2, count);
 }
 
 const std::map<std::string, double> kStddev = {
@@ -169,6 +181,7 @@ TEST(CalibrationUncertainty, FollowsTheJointCovarianceWithItsCorrelations) {
   std::mt19937 rng(5);
   std::normal_distribution<double> g(0, 1);
   std::vector<double> sum2(t.points.size(), 0.0);
+  std::vector<int> count(t.points.size(), 0);
   const int draws = 600;
   for (int d = 0; d < draws; ++d) {
     const Eigen::Vector4d z(g(rng), g(rng), g(rng), g(rng));
@@ -180,21 +193,9 @@ TEST(CalibrationUncertainty, FollowsTheJointCovarianceWithItsCorrelations) {
     plane.normal.x() += dp[2];
     plane.normal.normalize();
     plane.d_mm += dp[3];
-    for (size_t k = 0; k < t.points.size(); ++k) {
-      const Point3D& p = t.points[k];
-      if (p.status != PointStatus::kMeasured) continue;
-      std::vector<ViewObservation> obs;
-      for (int v = 0; v < 3; ++v)
-        if (p.views_used & (1u << v)) obs.push_back({v, *rig.Project(v, p.position_mm)});
-      Eigen::Vector3d x;
-      if (TriangulateLinear(r, obs, &x)) sum2[k] += (x - p.position_mm).squaredNorm();
-    }
+    AddDisplacements(rig, r, t, &sum2, &count);
   }
-  std::vector<double> rms;
-  for (size_t k = 0; k < t.points.size(); ++k)
-    if (t.points[k].status == PointStatus::kMeasured) rms.push_back(std::sqrt(sum2[k] / draws));
-  std::sort(rms.begin(), rms.end());
-  const double mc = rms[rms.size() / 2];
+  const double mc = MedianRms(sum2, count);
   EXPECT_NEAR(u.median_mm, mc, 0.15 * mc) << "estimate " << u.median_mm << " mm, Monte Carlo " << mc;
 
   // The correlations matter, both ways: a point's variance is linear in them, so the same
