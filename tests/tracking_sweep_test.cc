@@ -534,9 +534,11 @@ constexpr double kH264WrongBound = 360, kMjpegWrongBound = 120;
 TEST(RigSweep, WorstRig) {
   const Sweep& s = Tables();
   ASSERT_GE(s.lossless.size(), 1u);
-  ASSERT_TRUE(HaveFfmpeg()) << "the ffmpeg program is needed for the lossy copies";
-  EXPECT_EQ(s.h264.size(), s.lossless.size());
-  EXPECT_EQ(s.mjpeg.size(), s.lossless.size());
+  if (EnvInt("MIRRORCAP_SWEEP_LOSSY", 1) != 0) {  // (=0: the measuring run without copies)
+    ASSERT_TRUE(HaveFfmpeg()) << "the ffmpeg program is needed for the lossy copies";
+    EXPECT_EQ(s.h264.size(), s.lossless.size());
+    EXPECT_EQ(s.mjpeg.size(), s.lossless.size());
+  }
   auto recall = [](const RunFigures& r) { return r.Recall(); };
   auto med = [](const RunFigures& r) { return Median(r.err_px); };
   auto rms = [](const RunFigures& r) { return Rms(r.err_px); };
