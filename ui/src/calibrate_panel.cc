@@ -469,8 +469,7 @@ bool CalibratePanel::ShowFrame(int frame) {
     corners_->SetImage({}, tr("frame %1 cannot be read: %2").arg(frame).arg(e.what()));
     return false;
   }
-  if (image.depth() != CV_8U) image.convertTo(image, CV_8U, 1.0 / 256.0);
-  if (image.channels() == 1) cv::cvtColor(image, image, cv::COLOR_GRAY2BGR);
+  image = ToBgr8(image).clone();  // drawn on: never on the source's own buffer
   const double scale = std::max(1.0, image.cols / 1000.0);  // marks readable on large frames
   QStringList caption;
   for (int v = 0; v < int(run_->view_names.size()); ++v) {

@@ -11,6 +11,13 @@ namespace mirrorcap::ui {
 // Format_RGB32 (bytes B, G, R, 0xff: what cv::COLOR_BGR2BGRA writes) is the raster paint
 // engine's native format: painting it converts nothing, where an RGB888 image is converted
 // whole on every drawImage (measured: the largest cost of a cached scrub step).
+cv::Mat ToBgr8(const cv::Mat& frame) {
+  cv::Mat out = frame;
+  if (out.depth() != CV_8U) out.convertTo(out, CV_8U, 1.0 / 256.0);
+  if (out.channels() == 1) cv::cvtColor(out, out, cv::COLOR_GRAY2BGR);
+  return out;
+}
+
 QImage BgrToQImage(const cv::Mat& bgr) {
   cv::Mat src = bgr;
   if (src.depth() == CV_16U) src.convertTo(src, CV_8U, 1.0 / 256.0);

@@ -454,8 +454,7 @@ bool LayoutPanel::OpenTake(const QString& take) {
     status_->setText(QStringLiteral("⚠ ") + Q(e.what()));
     return false;
   }
-  if (frame.depth() != CV_8U) frame.convertTo(frame, CV_8U, 1.0 / 256.0);
-  if (frame.channels() == 1) cv::cvtColor(frame, frame, cv::COLOR_GRAY2BGR);
+  frame = ToBgr8(frame);
   // The layout beside the take, if it reads and fits; else the three-view start.
   const TakeNeighbours beside = FindBesideTake(take);
   ViewLayout layout = ThreeViewLayout(frame.size());
@@ -501,8 +500,7 @@ bool LayoutPanel::ShowTakeFrame(int frame) {
     status_->setText(QStringLiteral("⚠ ") + Q(e.what()));
     return false;
   }
-  if (image.depth() != CV_8U) image.convertTo(image, CV_8U, 1.0 / 256.0);
-  if (image.channels() == 1) cv::cvtColor(image, image, cv::COLOR_GRAY2BGR);
+  image = ToBgr8(image);
   take_frame_ = frame;
   {
     const QSignalBlocker block(frame_spin_);

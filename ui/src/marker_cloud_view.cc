@@ -92,12 +92,19 @@ void MarkerCloudView::ResetView() {
 double MarkerCloudView::yaw_deg() const { return view_->yaw_deg; }
 double MarkerCloudView::pitch_deg() const { return view_->pitch_deg; }
 
+OrbitProjection MarkerCloudView::Projection() const {
+  return OrbitProjection(*view_, size(), scene_->centre, scene_->extent, scene_->fit);
+}
+
 QPointF MarkerCloudView::ScreenPosition(const QString& marker) const {
   if (!scene_ || !trajectories_) return {-1, -1};
+  return ScreenPosition(marker, Projection());
+}
+
+QPointF MarkerCloudView::ScreenPosition(const QString& marker, const OrbitProjection& project) const {
   const Trajectories& t = *trajectories_;
   const int m = t.MarkerIndex(marker.toStdString());
   if (m < 0 || frame_ < 0 || frame_ >= t.frame_count || !t.at(frame_, m).valid()) return {-1, -1};
-  const OrbitProjection project(*view_, size(), scene_->centre, scene_->extent, scene_->fit);
   const auto pt = project(t.at(frame_, m).position_mm);
   return pt ? *pt : QPointF(-1, -1);
 }
@@ -113,7 +120,7 @@ void MarkerCloudView::paintEvent(QPaintEvent*) {
     return;
   }
   const Trajectories& t = *trajectories_;
-  const OrbitProjection project(*view_, size(), scene_->centre, scene_->extent, scene_->fit);
+  const OrbitProjection project = Projection();
 
   // The frame's axes at the scene centre (camera frame: x right, y down, z forward).
   const QColor axis_colour[3] = {QColor(230, 80, 80), QColor(80, 200, 90), QColor(90, 140, 240)};
@@ -208,12 +215,13 @@ void MarkerCloudView::mouseMoveEvent(QMouseEvent* e) {
 }
 
 void MarkerCloudView::mouseReleaseEvent(QMouseEvent* e) {
-  if (dragged_ || e->button() != Qt::LeftButton || !trajectories_) return;
+  if (dragged_ || e->button() != Qt::LeftButton || !trajectories_ || !scene_) return;
   // A click: the nearest marker drawn within the pick radius.
+  const OrbitProjection project = Projection();
   QString best;
   double best_d = kPickRadiusPx;
   for (const std::string& m : trajectories_->markers) {
-    const QPointF at = ScreenPosition(QString::fromStdString(m));
+    const QPointF at = ScreenPosition(QString::fromStdString(m), project);
     if (at.x() < 0) continue;
     const double d = std::hypot(at.x() - e->position().x(), at.y() - e->position().y());
     if (d <= best_d) best_d = d, best = QString::fromStdString(m);

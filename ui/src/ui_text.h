@@ -33,6 +33,10 @@ inline QString Count(long long n, const QString& one, const QString& many) {
   return QString::number(n) + ' ' + (n == 1 ? one : many);
 }
 
+// A frame as 8-bit BGR for drawing on (16-bit scaled down, grey made BGR); 8-bit BGR is
+// returned as it is, not copied.
+cv::Mat ToBgr8(const cv::Mat& frame);
+
 // A copy of an 8-bit BGR or grey image (16-bit is scaled down) as a QImage.
 QImage BgrToQImage(const cv::Mat& bgr);
 

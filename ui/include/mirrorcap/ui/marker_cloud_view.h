@@ -20,6 +20,7 @@ struct Trajectories;
 namespace mirrorcap::ui {
 
 struct OrbitView;
+class OrbitProjection;
 
 class MarkerCloudView : public QWidget {
   Q_OBJECT
@@ -57,6 +58,8 @@ class MarkerCloudView : public QWidget {
 
  private:
   struct Scene;  // marker_cloud_view.cc: framing of the take
+  OrbitProjection Projection() const;  // needs scene_
+  QPointF ScreenPosition(const QString& marker, const OrbitProjection& project) const;
   std::shared_ptr<const Trajectories> trajectories_;
   std::unique_ptr<Scene> scene_;
   std::unique_ptr<OrbitView> view_;
