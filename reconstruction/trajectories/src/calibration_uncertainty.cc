@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <functional>
 #include <map>
 
 #include <Eigen/Geometry>
@@ -20,10 +19,6 @@ struct Sample {
   Eigen::Vector3d point_mm;
   std::vector<ViewObservation> pixels;
 };
-
-// A rig with one parameter moved by `delta` (its 1-sigma, or a part of it for the normal's
-// two tilt directions).
-using Perturbation = std::function<void(Rig&)>;
 
 // The measured points sampled evenly, with their nominal pixels.
 std::vector<Sample> SamplePoints(const Rig& rig, const Trajectories& t, int max_points) {
@@ -122,6 +117,43 @@ CalibrationUncertainty FromCovariance(const Rig& rig, const Trajectories& t, int
   return u;
 }
 
+// The deviations as a covariance with no correlations: the camera's terms and d as their
+// variances; a normal's angle as a tilt of sigma/sqrt(2) in each of the two directions across
+// it, i.e. the 3x3 block s^2 (e1 e1^T + e2 e2^T) over its components.
+void IndependentCovariance(const std::map<std::string, double>& stddev, Rig* rig) {
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> blocks;  // per group: its rows x rows block, row-major
+  std::vector<int> rows;
+  const char* kCamera[9] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
+  for (const char* c : kCamera)
+    if (const auto it = stddev.find(c); it != stddev.end() && it->second > 0)
+      names.push_back(c), blocks.push_back({it->second * it->second}), rows.push_back(1);
+  for (const RigView& v : rig->views) {
+    if (!v.plane) continue;
+    if (const auto a = stddev.find(v.name + ".normal_deg"); a != stddev.end() && a->second > 0) {
+      const Eigen::Vector3d n = v.plane->normal.normalized();
+      Eigen::Vector3d e1 = n.cross(Eigen::Vector3d::UnitY());
+      if (e1.norm() < 1e-6) e1 = n.cross(Eigen::Vector3d::UnitX());
+      e1.normalize();
+      const Eigen::Vector3d e2 = n.cross(e1).normalized();
+      const double s = a->second * M_PI / 180 / std::sqrt(2.0);
+      const Eigen::Matrix3d block = s * s * (e1 * e1.transpose() + e2 * e2.transpose());
+      for (const char* c : {".nx", ".ny", ".nz"}) names.push_back(v.name + c);
+      blocks.push_back(std::vector<double>(block.data(), block.data() + 9));  // symmetric
+      rows.push_back(3);
+    }
+    if (const auto d = stddev.find(v.name + ".d_mm"); d != stddev.end() && d->second > 0)
+      names.push_back(v.name + ".d_mm"), blocks.push_back({d->second * d->second}), rows.push_back(1);
+  }
+  const size_t n = names.size();
+  rig->covariance_parameters = names;
+  rig->covariance.assign(n * n, 0.0);
+  size_t at = 0;
+  for (size_t g = 0; g < blocks.size(); at += rows[g], ++g)
+    for (int r = 0; r < rows[g]; ++r)
+      for (int c = 0; c < rows[g]; ++c) rig->covariance[(at + r) * n + at + c] = blocks[g][r * rows[g] + c];
+}
+
 }  // namespace
 
 CalibrationUncertainty EstimateCalibrationUncertainty(const Rig& rig,
@@ -129,70 +161,12 @@ CalibrationUncertainty EstimateCalibrationUncertainty(const Rig& rig,
                                                       const Trajectories& t, int max_points) {
   const size_t ncov = rig.covariance_parameters.size();
   if (ncov > 0 && rig.covariance.size() == ncov * ncov) return FromCovariance(rig, t, max_points);
-  CalibrationUncertainty u;
-  if (stddev.empty()) return u;
-  // The perturbations: the camera's terms, and per mirror its d and the two tilts of its
-  // normal (the stddev is of the normal's angle; each tilt direction gets 1/sqrt(2) of it).
-  std::vector<std::pair<std::string, std::vector<Perturbation>>> params;
-  const char* kCamera[9] = {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"};
-  for (int i = 0; i < 9; ++i) {
-    const auto it = stddev.find(kCamera[i]);
-    if (it == stddev.end() || it->second <= 0) continue;
-    const double s = it->second;
-    params.push_back({kCamera[i], {[i, s](Rig& r) {
-                        std::array<double, 9> p = r.camera.Packed();
-                        p[i] += s;
-                        r.camera = CameraIntrinsics::FromPacked(p.data());
-                      }}});
-  }
-  for (int v = 0; v < int(rig.views.size()); ++v) {
-    if (!rig.views[v].plane) continue;
-    const std::string& name = rig.views[v].name;
-    if (const auto d = stddev.find(name + ".d_mm"); d != stddev.end() && d->second > 0)
-      params.push_back({name + ".d_mm", {[v, s = d->second](Rig& r) { r.views[v].plane->d_mm += s; }}});
-    if (const auto a = stddev.find(name + ".normal_deg"); a != stddev.end() && a->second > 0) {
-      const Eigen::Vector3d n = rig.views[v].plane->normal.normalized();
-      Eigen::Vector3d e1 = n.cross(Eigen::Vector3d::UnitY());
-      if (e1.norm() < 1e-6) e1 = n.cross(Eigen::Vector3d::UnitX());
-      e1.normalize();
-      const Eigen::Vector3d e2 = n.cross(e1).normalized();
-      const double tilt = a->second * M_PI / 180 / std::sqrt(2.0);
-      std::vector<Perturbation> tilts;
-      for (const Eigen::Vector3d& axis : {e1, e2})
-        tilts.push_back([v, axis, tilt](Rig& r) {
-          auto& plane = *r.views[v].plane;
-          plane.normal = (Eigen::AngleAxisd(tilt, axis) * plane.normal).normalized();
-        });
-      params.push_back({name + ".normal_deg", tilts});
-    }
-  }
-  if (params.empty()) return u;
-
-  const std::vector<Sample> samples = SamplePoints(rig, t, max_points);
-  if (samples.empty()) return u;
-
-  std::vector<double> total2(samples.size(), 0.0);
-  for (const auto& [name, moves] : params) {
-    double sum2 = 0;
-    int n = 0;
-    for (const Perturbation& move : moves) {
-      Rig moved = rig;
-      move(moved);
-      for (size_t k = 0; k < samples.size(); ++k) {
-        Eigen::Vector3d x;
-        if (!TriangulateLinear(moved, samples[k].pixels, &x)) continue;
-        const double d2 = (x - samples[k].point_mm).squaredNorm();
-        total2[k] += d2;
-        sum2 += d2;
-        ++n;
-      }
-    }
-    // Over the points (the tilts' two parts of one parameter add up per point).
-    if (n > 0) u.sources_mm.push_back({name, std::sqrt(sum2 * moves.size() / n)});
-  }
-  std::vector<double> sigma(total2.size());
-  for (size_t k = 0; k < total2.size(); ++k) sigma[k] = std::sqrt(total2[k]);
-  Summarise(sigma, &u);
+  if (stddev.empty()) return {};
+  Rig independent = rig;
+  IndependentCovariance(stddev, &independent);
+  if (independent.covariance_parameters.empty()) return {};
+  CalibrationUncertainty u = FromCovariance(independent, t, max_points);
+  u.from_covariance = false;
   return u;
 }
 

@@ -5,7 +5,8 @@
 // projects it to (the pixels stay, the model moves): the displacement over the step is that
 // point's derivative by the parameter. With the rig's joint covariance C (rig.json's
 // `covariance`, which mirrorcap calibrate writes) a point's covariance is D C D^T, its
-// correlations included; with only `stddev` the parameters count as independent, which errs
+// correlations included; with only `stddev` the same computation runs on a covariance with no
+// correlations (a normal's angle spread over the two tilts across it), which errs
 // high where they partly cancel (a mirror's tilt against its offset). On the simulated fixture
 // takes the covariance says 0.28 / 0.59 mm (1280x720 / 720x480) where the calibration's actual
 // effect was 0.12 / 0.30 mm RMS (one calibration is one draw); the independent stddevs said
