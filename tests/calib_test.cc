@@ -2,6 +2,7 @@
 // real photos, and the error paths.
 
 #include <cmath>
+#include <memory>
 #include <filesystem>
 
 #include <gtest/gtest.h>
@@ -188,19 +189,33 @@ std::vector<cv::Mat> SamplePhotos(const std::string& prefix) {
   return photos;
 }
 
-class RealPhotos : public ::testing::TestWithParam<std::string> {};
+// OpenCV's sample photos of one set, calibrated intrinsics-only (skips without opencv-doc).
+class RealPhotos : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    photos_ = SamplePhotos(GetParam());
+    if (photos_.size() < 10) GTEST_SKIP() << "OpenCV sample photos not found in " << OPENCV_SAMPLE_DATA << " (package opencv-doc)";
+    source_ = std::make_unique<testutil::MemorySource>(photos_);
+    layout_ = WholeImageLayout(source_->FrameSize());
+    options_.target = ParseTargetSpec("chessboard:9x6:25");
+    detections_ = DetectTargets(*source_, layout_, options_.target, 2);
+    result_ = CalibrateRig(detections_, layout_, options_);
+  }
+  std::vector<cv::Mat> photos_;
+  std::unique_ptr<testutil::MemorySource> source_;
+  ViewLayout layout_;
+  CalibrationOptions options_;
+  std::vector<FrameDetections> detections_;
+  CalibrationResult result_;
+};
 
 // Intrinsics-only mode on OpenCV's real sample photos agrees with cv::calibrateCamera on the
 // same detections.
 TEST_P(RealPhotos, IntrinsicsOnlyAgreesWithOpenCv) {
-  const std::vector<cv::Mat> photos = SamplePhotos(GetParam());
-  if (photos.size() < 10) GTEST_SKIP() << "OpenCV sample photos not found in " << OPENCV_SAMPLE_DATA << " (package opencv-doc)";
-  testutil::MemorySource source(photos);
-  const ViewLayout layout = WholeImageLayout(source.FrameSize());
-  CalibrationOptions options;
-  options.target = ParseTargetSpec("chessboard:9x6:25");
-  auto detections = DetectTargets(source, layout, options.target, 2);
-  CalibrationResult result = CalibrateRig(detections, layout, options);
+  const auto& detections = detections_;
+  const CalibrationResult& result = result_;
+  const CalibrationOptions& options = options_;
+  const testutil::MemorySource& source = *source_;
 
   std::vector<std::vector<cv::Point3f>> object;
   std::vector<std::vector<cv::Point2f>> image;
@@ -233,14 +248,8 @@ TEST_P(RealPhotos, IntrinsicsOnlyAgreesWithOpenCv) {
 // window that suits these photos best (searched here, not assumed): the calibration's RMS on
 // our corners is within 5 % of calibrateCamera's RMS on OpenCV's best-window corners.
 TEST_P(RealPhotos, CornerRefinementMatchesOpenCvsBestWindow) {
-  const std::vector<cv::Mat> photos = SamplePhotos(GetParam());
-  if (photos.size() < 10) GTEST_SKIP() << "OpenCV sample photos not found in " << OPENCV_SAMPLE_DATA << " (package opencv-doc)";
-  testutil::MemorySource source(photos);
-  const ViewLayout layout = WholeImageLayout(source.FrameSize());
-  CalibrationOptions options;
-  options.target = ParseTargetSpec("chessboard:9x6:25");
-  CalibrationResult result = CalibrateRig(DetectTargets(source, layout, options.target, 2), layout, options);
-  const double ours_rms = result.rms_px.at("all");
+  const std::vector<cv::Mat>& photos = photos_;
+  const double ours_rms = result_.rms_px.at("all");
 
   const cv::Size pattern(9, 6);
   std::vector<cv::Point3f> board;
@@ -273,8 +282,8 @@ TEST_P(RealPhotos, CornerRefinementMatchesOpenCvsBestWindow) {
     if (rms < best_rms) best_rms = rms, best_half = half;
   }
   std::printf("[%s] ours RMS %.4f px (frames %d); cornerSubPix best RMS %.4f px at winSize %d (frames %zu)\n",
-              GetParam().c_str(), ours_rms, result.frames_used, best_rms, best_half, found.size());
-  EXPECT_GE(result.frames_used, static_cast<int>(found.size()));
+              GetParam().c_str(), ours_rms, result_.frames_used, best_rms, best_half, found.size());
+  EXPECT_GE(result_.frames_used, static_cast<int>(found.size()));
   EXPECT_LT(ours_rms, 1.05 * best_rms);
 }
 
