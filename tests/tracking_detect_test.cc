@@ -1,11 +1,18 @@
-// Marker colours and detection: parsing (and its errors), the click helper, and centre
-// accuracy against exact synthetic truth compared with a plain intensity-weighted centroid.
+// Marker colours and detection: parsing (and its errors), the click helper, centre accuracy
+// against exact synthetic truth compared with a plain intensity-weighted centroid, and on
+// chroma-subsampled (4:2:0, JPEG) copies of the frames.
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "mirrorcap/common/errors.h"
 #include "mirrorcap/tracking/detector.h"
@@ -31,14 +38,14 @@ struct Errors {
   }
 };
 
-Errors Measure(const synth::SynthScene& scene, CentroidMethod method, int frames) {
-  DetectorOptions opt;
-  opt.centroid = method;
-  MarkerDetector det(scene.layout, opt);
+// Recall and centre error of `det` on frames f = 0.. (scene time 3 f) made by `frame_of`.
+template <typename FrameOf>
+Errors MeasureWith(const synth::SynthScene& scene, MarkerDetector& det, int frames,
+                   FrameOf frame_of) {
   Errors e;
   for (int f = 0; f < frames; ++f) {
     const double t = f * 3.0;
-    const cv::Mat img = scene.Render(t, f);
+    const cv::Mat img = frame_of(t, f);
     const auto truth = scene.Truth(t);
     const auto dets = det.Detect(img);
     for (size_t v = 0; v < scene.layout.views.size(); ++v) {
@@ -56,6 +63,39 @@ Errors Measure(const synth::SynthScene& scene, CentroidMethod method, int frames
     }
   }
   return e;
+}
+
+Errors Measure(const synth::SynthScene& scene, CentroidMethod method, int frames) {
+  DetectorOptions opt;
+  opt.centroid = method;
+  MarkerDetector det(scene.layout, opt);
+  return MeasureWith(scene, det, frames,
+                     [&](double t, int f) { return scene.Render(t, static_cast<unsigned>(f)); });
+}
+
+// What a video decoder gives for a 4:2:0 stream without quantisation: the chroma (YCrCb)
+// averaged over 2x2 blocks and brought back bilinearly; luma untouched.
+cv::Mat ChromaSubsampled(const cv::Mat& bgr) {
+  cv::Mat ycc;
+  cv::cvtColor(bgr, ycc, cv::COLOR_BGR2YCrCb);
+  std::vector<cv::Mat> ch;
+  cv::split(ycc, ch);
+  for (int c : {1, 2}) {
+    cv::Mat half;
+    cv::resize(ch[c], half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    cv::resize(half, ch[c], bgr.size(), 0, 0, cv::INTER_LINEAR);
+  }
+  cv::merge(ch, ycc);
+  cv::Mat out;
+  cv::cvtColor(ycc, out, cv::COLOR_YCrCb2BGR);
+  return out;
+}
+
+// A JPEG round trip (libjpeg's default 4:2:0 chroma, then quantisation): an MJPEG frame.
+cv::Mat JpegCopy(const cv::Mat& bgr, int quality) {
+  std::vector<uchar> buf;
+  cv::imencode(".jpg", bgr, buf, {cv::IMWRITE_JPEG_QUALITY, quality});
+  return cv::imdecode(buf, cv::IMREAD_COLOR);
 }
 
 }  // namespace
@@ -174,4 +214,50 @@ TEST(Detector, PartialAtViewBorderAndSnap) {
         EXPECT_FALSE(d.partial) << "view " << v << " at " << d.u_px << "," << d.v_px;
       }
     }
+}
+
+// Small dots (5-6 px across) on 4:2:0 copies: the chroma keeps 2-3 samples across a dot and
+// the codec smears its hue toward the skin's, so the HSV gate loses most of them; the detector
+// notices on the first frame and switches to the contrast score with luma centres.
+TEST(Detector, ChromaSubsampledCopies) {
+  synth::SynthScene scene(60, true);
+  scene.marker_radius_mm = 1.4;
+  constexpr int kFrames = 6;
+  std::vector<cv::Mat> rendered;
+  for (int f = 0; f < kFrames; ++f) rendered.push_back(scene.Render(f * 3.0, static_cast<unsigned>(f)));
+  auto lossless = [&](double, int f) { return rendered.at(f); };
+  auto subsampled = [&](double, int f) { return ChromaSubsampled(rendered.at(f)); };
+  auto jpeg = [&](double, int f) { return JpegCopy(rendered.at(f), 50); };
+
+  MarkerDetector plain(scene.layout, {});
+  const Errors e0 = MeasureWith(scene, plain, kFrames, lossless);
+  ASSERT_GT(e0.truth, 200);
+  EXPECT_FALSE(plain.reduced_chroma());
+  std::printf("[ figures ] small dots as rendered: recall %d/%d, median %.3f px, RMS %.3f px\n",
+              e0.found, e0.truth, e0.Median(), e0.Rms());
+  EXPECT_GE(e0.found, 0.99 * e0.truth);
+  EXPECT_LT(e0.Median(), 0.15);
+  EXPECT_LT(e0.Rms(), 0.25);
+
+  for (const auto& [name, copy] :
+       std::vector<std::pair<std::string, std::function<cv::Mat(double, int)>>>{
+           {"4:2:0", subsampled}, {"JPEG q50", jpeg}}) {
+    MarkerDetector det(scene.layout, {});
+    const Errors e = MeasureWith(scene, det, kFrames, copy);
+    // The same detector settled on a lossless first frame keeps the HSV gate: what the copy
+    // costs without the contrast score.
+    MarkerDetector hsv(scene.layout, {});
+    hsv.Detect(lossless(0, 0));
+    const Errors h = MeasureWith(scene, hsv, kFrames, copy);
+    std::printf("[ figures ] small dots, %s copy: recall %d/%d, median %.3f px, RMS %.3f px; HSV "
+                "gate alone: recall %d/%d, median %.3f px, RMS %.3f px\n",
+                name.c_str(), e.found, e.truth, e.Median(), e.Rms(), h.found, h.truth,
+                h.found ? h.Median() : NAN, h.found ? h.Rms() : NAN);
+    EXPECT_TRUE(det.reduced_chroma()) << name;
+    EXPECT_FALSE(hsv.reduced_chroma()) << name;
+    EXPECT_GE(e.found, 0.98 * e.truth) << name;
+    EXPECT_LT(e.Median(), 0.15) << name;
+    EXPECT_LT(e.Rms(), 0.25) << name;
+    EXPECT_GT(e.found, h.found) << name;
+  }
 }

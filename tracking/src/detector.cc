@@ -2,12 +2,49 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 
 #include <opencv2/imgproc.hpp>
 
 #include "mirrorcap/common/errors.h"
 
 namespace mirrorcap {
+
+namespace {
+// BT.601 luma weights in B G R order: a 4:2:0 copy keeps luma at full resolution while its
+// chroma is halved (and smeared by the codec), so on such frames centres come from luma.
+const cv::Vec3d kLumaBgr(0.114, 0.587, 0.299);
+// Reduced-chroma path: a blob's core-minus-ring colour must hold this share of the take's
+// axis and lie within this (squared cosine) of its direction.
+constexpr double kMinBlobContrast = 0.35;
+constexpr double kMinBlobCos2 = 0.8;
+
+cv::Vec3d MedianVec(std::vector<cv::Vec3d> v) {
+  cv::Vec3d m;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> x;
+    for (const cv::Vec3d& a : v) x.push_back(a[c]);
+    std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+    m[c] = x[x.size() / 2];
+  }
+  return m;
+}
+
+// 8-bit BGR of a hue (deg), saturation and value (percent).
+cv::Vec3d HsvToBgr(double h, double s, double v) {
+  const double c = v / 100 * s / 100 * 255, hp = std::fmod(h, 360.0) / 60;
+  const double x = c * (1 - std::abs(std::fmod(hp, 2.0) - 1)), m = v / 100 * 255 - c;
+  double r = 0, g = 0, b = 0;
+  if (hp < 1) r = c, g = x;
+  else if (hp < 2) r = x, g = c;
+  else if (hp < 3) g = c, b = x;
+  else if (hp < 4) g = x, b = c;
+  else if (hp < 5) r = x, b = c;
+  else r = c, b = x;
+  return {b + m, g + m, r + m};
+}
+}  // namespace
 
 
 MarkerDetector::MarkerDetector(const ViewLayout& layout, const DetectorOptions& options)
@@ -41,11 +78,95 @@ MarkerDetector::MarkerDetector(const ViewLayout& layout, const DetectorOptions& 
     d.inner = padded(cv::Rect(d.roi.x + 1, d.roi.y + 1, d.roi.width, d.roi.height)).clone();
     views_.push_back(std::move(d));
   }
+  view_contrast_.assign(views_.size(), 0.3);
 }
 
 std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame) {
-  std::vector<std::vector<Detection>> out(views_.size());
-  for (size_t v = 0; v < views_.size(); ++v) out[v] = DetectView(frame, static_cast<int>(v));
+  Require(frame.type() == CV_8UC3, "frame", "marker detection needs 8-bit BGR frames");
+  Require(frame.size() == layout_.image_size, "frame",
+          "size does not match the layout's image_size");
+  const size_t nv = views_.size();
+  std::vector<std::vector<Detection>> out(nv);
+  if (settled_ && !reduced_) {
+    for (size_t v = 0; v < nv; ++v) out[v] = DetectViewHsv(frame, static_cast<int>(v), nullptr);
+  } else if (settled_) {
+    for (size_t v = 0; v < nv; ++v)
+      out[v] = DetectViewReduced(frame, static_cast<int>(v), nullptr, &view_contrast_[v]);
+  } else {
+    // First frame: the HSV gate's dots give the take's marker-minus-skin axis and dot size;
+    // the contrast score then looks again. If the gate holds clearly fewer of the dots the
+    // score finds (a lossy copy: small dots washed out), the score stays in use.
+    std::vector<cv::Vec3d> axes;
+    std::vector<double> majors;
+    for (size_t v = 0; v < nv; ++v) {
+      out[v] = DetectViewHsv(frame, static_cast<int>(v), &axes);
+      for (const Detection& d : out[v]) majors.push_back(d.major_px);
+    }
+    if (axes.size() >= 3) {
+      axis_ = MedianVec(axes);
+    } else {
+      // Too few dots pass the gate: the range's own colour against the views' median colour.
+      std::vector<cv::Vec3d> px;
+      for (size_t v = 0; v < nv; ++v) {
+        const ViewData& vd = views_[v];
+        for (int y = 0; y < vd.roi.height; y += 7)
+          for (int x = 0; x < vd.roi.width; x += 7)
+            if (vd.mask.at<uchar>(y, x)) {
+              const cv::Vec3b p = frame.at<cv::Vec3b>(vd.roi.y + y, vd.roi.x + x);
+              px.emplace_back(p[0], p[1], p[2]);
+            }
+      }
+      const HsvRange& c = options_.color;
+      const cv::Vec3d marker = HsvToBgr(c.HueCenterDeg(), (c.s_lo_pct + c.s_hi_pct) / 2,
+                                        std::max(50.0, c.v_lo_pct));
+      axis_ = marker - (px.empty() ? cv::Vec3d(0, 0, 0) : MedianVec(px));
+    }
+    axis2_ = std::max(1.0, axis_.dot(axis_));
+    if (!majors.empty()) {
+      std::nth_element(majors.begin(), majors.begin() + majors.size() / 2, majors.end());
+      // Three dot diameters at full resolution: the dot moves the mean by under a tenth.
+      const int k = static_cast<int>(std::lround(3 * majors[majors.size() / 2]));
+      box_half_px_ = std::clamp(k | 1, 5, 31);
+    }
+    // The decision counts every blob the score finds (the blob gate below needs the axis).
+    blob_gate_ = false;
+    size_t n_hsv = 0, n_score = 0, n_both = 0;
+    std::vector<std::vector<Detection>> scored(nv);
+    std::vector<cv::Vec3d> score_axes;
+    for (size_t v = 0; v < nv; ++v) {
+      scored[v] = DetectViewReduced(frame, static_cast<int>(v), &score_axes, &view_contrast_[v]);
+      n_hsv += out[v].size();
+      n_score += scored[v].size();
+      for (const Detection& d : scored[v])
+        for (const Detection& e : out[v])
+          if (std::hypot(d.u_px - e.u_px, d.v_px - e.v_px) < 1.5) {
+            ++n_both;
+            break;
+          }
+    }
+    if (n_hsv + n_score >= 3) {
+      settled_ = true;
+      reduced_ = (n_score >= 3 && n_both < 0.8 * n_score);
+      if (reduced_) {
+        // The washed-out dots' own colour is the axis the score should look along.
+        if (score_axes.size() >= 3) {
+          axis_ = MedianVec(score_axes);
+          axis2_ = std::max(1.0, axis_.dot(axis_));
+        }
+        blob_gate_ = true;
+        for (size_t v = 0; v < nv; ++v)
+          scored[v] = DetectViewReduced(frame, static_cast<int>(v), nullptr, &view_contrast_[v]);
+        out = std::move(scored);
+      }
+    }
+    blob_gate_ = true;
+    if (std::getenv("MIRRORCAP_DETECT_DIAG"))
+      std::fprintf(stderr,
+                   "[ detect  ] first frame: HSV gate %zu dots, contrast score %zu (%zu both), "
+                   "reduced chroma %d, axis %.0f %.0f %.0f, box %d px\n",
+                   n_hsv, n_score, n_both, reduced_ ? 1 : 0, axis_[0], axis_[1], axis_[2],
+                   box_half_px_);
+  }
   if (auto_step_) {
     // Settle the stride once: every other pixel finds a dot whose core has >= 20 px.
     double smallest = 1e9;
@@ -65,6 +186,47 @@ std::vector<Detection> MarkerDetector::DetectView(const cv::Mat& frame, int view
   Require(frame.type() == CV_8UC3, "frame", "marker detection needs 8-bit BGR frames");
   Require(frame.size() == layout_.image_size, "frame",
           "size does not match the layout's image_size");
+  return reduced_ ? DetectViewReduced(frame, view, nullptr, &view_contrast_.at(view))
+                  : DetectViewHsv(frame, view, nullptr);
+}
+
+namespace {
+// One detection per blob: windows of neighbouring blobs can overlap.
+std::vector<Detection> Unique(std::vector<Detection> out) {
+  std::sort(out.begin(), out.end(), [](const Detection& a, const Detection& b) {
+    return a.v_px != b.v_px ? a.v_px < b.v_px : a.u_px < b.u_px;
+  });
+  std::vector<Detection> unique;
+  for (const Detection& d : out) {
+    bool dup = false;
+    for (auto it = unique.rbegin(); it != unique.rend() && d.v_px - it->v_px < 0.5; ++it)
+      if (std::abs(it->u_px - d.u_px) < 0.5) dup = true;
+    if (!dup) unique.push_back(d);
+  }
+  return unique;
+}
+
+// Bounding boxes (x0 y0 x1 y1) of the labels 1..n-1 of a connected-components image.
+std::vector<cv::Vec4i> LabelBoxes(const cv::Mat& labels, int n) {
+  std::vector<cv::Vec4i> box(n, cv::Vec4i(INT32_MAX, INT32_MAX, -1, -1));
+  for (int cy = 0; cy < labels.rows; ++cy) {
+    const int* lrow = labels.ptr<int>(cy);
+    for (int cx = 0; cx < labels.cols; ++cx) {
+      const int l = lrow[cx];
+      if (!l) continue;
+      cv::Vec4i& b = box[l];
+      b[0] = std::min(b[0], cx);
+      b[1] = std::min(b[1], cy);
+      b[2] = std::max(b[2], cx);
+      b[3] = std::max(b[3], cy);
+    }
+  }
+  return box;
+}
+}  // namespace
+
+std::vector<Detection> MarkerDetector::DetectViewHsv(const cv::Mat& frame, int view,
+                                                     std::vector<cv::Vec3d>* axes) {
   const ViewData& vd = views_.at(view);
   const int s = step_;
   const int cw = (vd.roi.width + s - 1) / s, ch = (vd.roi.height + s - 1) / s;
@@ -83,19 +245,7 @@ std::vector<Detection> MarkerDetector::DetectView(const cv::Mat& frame, int view
   const int n = cv::connectedComponents(coarse, labels, 8, CV_32S);
   std::vector<Detection> out;
   if (n <= 1) return out;
-  std::vector<cv::Vec4i> box(n, cv::Vec4i(INT32_MAX, INT32_MAX, -1, -1));  // x0 y0 x1 y1
-  for (int cy = 0; cy < ch; ++cy) {
-    const int* lrow = labels.ptr<int>(cy);
-    for (int cx = 0; cx < cw; ++cx) {
-      const int l = lrow[cx];
-      if (!l) continue;
-      cv::Vec4i& b = box[l];
-      b[0] = std::min(b[0], cx);
-      b[1] = std::min(b[1], cy);
-      b[2] = std::max(b[2], cx);
-      b[3] = std::max(b[3], cy);
-    }
-  }
+  const std::vector<cv::Vec4i> box = LabelBoxes(labels, n);
   const int pad = 5 + s;
   for (int l = 1; l < n; ++l) {
     const cv::Vec4i& b = box[l];
@@ -105,20 +255,109 @@ std::vector<Detection> MarkerDetector::DetectView(const cv::Mat& frame, int view
                        coarse_full.height + 2 * pad);
     const cv::Rect accept(coarse_full.x - s, coarse_full.y - s, coarse_full.width + 2 * s,
                           coarse_full.height + 2 * s);
-    DetectInWindow(frame, view, win, accept, &out);
+    DetectInWindow(frame, view, win, accept, nullptr, &out, axes);
   }
-  // Windows of neighbouring blobs can overlap: keep one detection per blob.
-  std::sort(out.begin(), out.end(), [](const Detection& a, const Detection& b) {
-    return a.v_px != b.v_px ? a.v_px < b.v_px : a.u_px < b.u_px;
-  });
-  std::vector<Detection> unique;
-  for (const Detection& d : out) {
-    bool dup = false;
-    for (auto it = unique.rbegin(); it != unique.rend() && d.v_px - it->v_px < 0.5; ++it)
-      if (std::abs(it->u_px - d.u_px) < 0.5) dup = true;
-    if (!dup) unique.push_back(d);
+  return Unique(std::move(out));
+}
+
+MarkerDetector::Background MarkerDetector::LocalBackground(const cv::Mat& frame, int view,
+                                                           const cv::Rect& rect_in) const {
+  const ViewData& vd = views_.at(view);
+  Background bg;
+  // Even origin in roi coordinates: the half-resolution grid is the roi's (the 4:2:0 grid
+  // when the view starts on an even pixel).
+  cv::Rect rect = rect_in & vd.roi;
+  const int ex = (rect.x - vd.roi.x) & ~1, ey = (rect.y - vd.roi.y) & ~1;
+  rect = cv::Rect(vd.roi.x + ex, vd.roi.y + ey, rect.br().x - vd.roi.x - ex,
+                  rect.br().y - vd.roi.y - ey) & vd.roi;
+  bg.origin = rect.tl();
+  const cv::Size half((rect.width + 1) / 2, (rect.height + 1) / 2);
+  if (rect.width < 2 || rect.height < 2) return bg;
+  cv::Mat img, mask;
+  cv::resize(frame(rect), img, half, 0, 0, cv::INTER_AREA);
+  cv::resize(vd.mask(rect - vd.roi.tl()), mask, half, 0, 0, cv::INTER_AREA);
+  // Masked box mean: the dark beyond a view's polygon does not pull the skin's colour.
+  cv::Mat imgf, maskf;
+  img.convertTo(imgf, CV_32FC3);
+  mask.convertTo(maskf, CV_32F, 1.0 / 255);
+  cv::Mat m3;
+  cv::merge(std::vector<cv::Mat>{maskf, maskf, maskf}, m3);
+  cv::Mat num, den;
+  const cv::Size k(box_half_px_, box_half_px_);
+  cv::blur(imgf.mul(m3), num, k, cv::Point(-1, -1), cv::BORDER_REPLICATE);
+  cv::blur(maskf, den, k, cv::Point(-1, -1), cv::BORDER_REPLICATE);
+  bg.half.create(half, CV_32FC3);
+  for (int y = 0; y < half.height; ++y) {
+    const cv::Vec3f* nr = num.ptr<cv::Vec3f>(y);
+    const float* dr = den.ptr<float>(y);
+    const cv::Vec3f* ir = imgf.ptr<cv::Vec3f>(y);
+    cv::Vec3f* br = bg.half.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < half.width; ++x) br[x] = dr[x] > 0.05f ? nr[x] * (1.0f / dr[x]) : ir[x];
   }
-  return unique;
+  bg.min_contrast = view_contrast_.at(view);
+  return bg;
+}
+
+std::vector<Detection> MarkerDetector::DetectViewReduced(const cv::Mat& frame, int view,
+                                                         std::vector<cv::Vec3d>* axes,
+                                                         double* min_contrast) const {
+  const ViewData& vd = views_.at(view);
+  Background bg = LocalBackground(frame, view, vd.roi);
+  std::vector<Detection> out;
+  if (bg.half.empty()) return out;
+  const cv::Size hs = bg.half.size();
+  cv::Mat img;
+  cv::resize(frame(cv::Rect(bg.origin, cv::Size(std::min(2 * hs.width, vd.roi.br().x - bg.origin.x),
+                                                std::min(2 * hs.height, vd.roi.br().y - bg.origin.y)))),
+             img, hs, 0, 0, cv::INTER_AREA);
+  cv::Mat mask;
+  cv::resize(vd.mask, mask, hs, 0, 0, cv::INTER_NEAREST);
+  // Contrast along the axis at half resolution; the threshold from the view's own scatter
+  // (skin texture, noise, blocking): 4 robust sd, at least 0.3 of a marker.
+  cv::Mat al(hs, CV_32F), ok(hs, CV_8U);
+  std::vector<float> sample;
+  for (int y = 0; y < hs.height; ++y) {
+    const cv::Vec3b* ir = img.ptr<cv::Vec3b>(y);
+    const cv::Vec3f* br = bg.half.ptr<cv::Vec3f>(y);
+    const uchar* mr = mask.ptr<uchar>(y);
+    float* ar = al.ptr<float>(y);
+    uchar* okr = ok.ptr<uchar>(y);
+    for (int x = 0; x < hs.width; ++x) {
+      const cv::Vec3d d(ir[x][0] - br[x][0], ir[x][1] - br[x][1], ir[x][2] - br[x][2]);
+      bool on = false;
+      ar[x] = static_cast<float>(Along(d, &on));
+      okr[x] = mr[x] && on;
+      if (mr[x] && ((x | y) & 1) == 0) sample.push_back(std::abs(ar[x]));
+    }
+  }
+  double thr = 0.3;
+  if (!sample.empty()) {
+    std::nth_element(sample.begin(), sample.begin() + sample.size() / 2, sample.end());
+    thr = std::max(thr, 4 * 1.4826 * sample[sample.size() / 2]);
+  }
+  cv::Mat cand(hs, CV_8U);
+  for (int y = 0; y < hs.height; ++y) {
+    const float* ar = al.ptr<float>(y);
+    const uchar* okr = ok.ptr<uchar>(y);
+    uchar* cr = cand.ptr<uchar>(y);
+    for (int x = 0; x < hs.width; ++x) cr[x] = okr[x] && ar[x] >= thr ? 255 : 0;
+  }
+  bg.min_contrast = thr;
+  if (min_contrast) *min_contrast = thr;
+  cv::Mat labels;
+  const int n = cv::connectedComponents(cand, labels, 8, CV_32S);
+  if (n <= 1) return out;
+  const std::vector<cv::Vec4i> box = LabelBoxes(labels, n);
+  const int pad = 6;
+  for (int l = 1; l < n; ++l) {
+    const cv::Vec4i& b = box[l];
+    const cv::Rect full(bg.origin.x + 2 * b[0], bg.origin.y + 2 * b[1], 2 * (b[2] - b[0] + 1),
+                        2 * (b[3] - b[1] + 1));
+    const cv::Rect win(full.x - pad, full.y - pad, full.width + 2 * pad, full.height + 2 * pad);
+    const cv::Rect accept(full.x - 2, full.y - 2, full.width + 4, full.height + 4);
+    DetectInWindow(frame, view, win, accept, &bg, &out, axes);
+  }
+  return Unique(std::move(out));
 }
 
 std::optional<Detection> MarkerDetector::DetectNear(const cv::Mat& frame, int view,
@@ -132,7 +371,14 @@ std::optional<Detection> MarkerDetector::DetectNear(const cv::Mat& frame, int vi
   const cv::Rect win(accept.x - grow, accept.y - grow, accept.width + 2 * grow,
                      accept.height + 2 * grow);
   std::vector<Detection> found;
-  DetectInWindow(frame, view, win, accept, &found);
+  if (reduced_) {
+    const int m = box_half_px_ + 2;
+    const Background bg = LocalBackground(
+        frame, view, cv::Rect(win.x - m, win.y - m, win.width + 2 * m, win.height + 2 * m));
+    if (!bg.half.empty()) DetectInWindow(frame, view, win, accept, &bg, &found, nullptr);
+  } else {
+    DetectInWindow(frame, view, win, accept, nullptr, &found, nullptr);
+  }
   std::optional<Detection> best;
   double best_d = radius_px;
   for (const Detection& d : found) {
@@ -146,17 +392,47 @@ std::optional<Detection> MarkerDetector::DetectNear(const cv::Mat& frame, int vi
 }
 
 void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Rect& win_in,
-                                    const cv::Rect& accept, std::vector<Detection>* out) const {
+                                    const cv::Rect& accept, const Background* back,
+                                    std::vector<Detection>* out,
+                                    std::vector<cv::Vec3d>* axes) const {
   const ViewData& vd = views_.at(view);
-  const cv::Rect win = win_in & vd.roi;
+  cv::Rect win = win_in & vd.roi;
+  if (back) win &= cv::Rect(back->origin, cv::Size(2 * back->half.cols, 2 * back->half.rows));
   if (win.width < 2 || win.height < 2) return;
   const int ox = win.x - vd.roi.x, oy = win.y - vd.roi.y;  // window origin in roi coords
   cv::Mat core(win.size(), CV_8U);
-  for (int y = 0; y < win.height; ++y) {
-    const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
-    const uchar* mrow = vd.mask.ptr<uchar>(oy + y) + ox;
-    uchar* crow = core.ptr<uchar>(y);
-    for (int x = 0; x < win.width; ++x) crow[x] = (mrow[x] && InColor(row[x])) ? 255 : 0;
+  if (!back) {
+    for (int y = 0; y < win.height; ++y) {
+      const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+      const uchar* mrow = vd.mask.ptr<uchar>(oy + y) + ox;
+      uchar* crow = core.ptr<uchar>(y);
+      for (int x = 0; x < win.width; ++x) crow[x] = (mrow[x] && InColor(row[x])) ? 255 : 0;
+    }
+  } else {
+    // Contrast score against the local background; the core is what holds at least 0.45 of
+    // the strongest dot here (a dot in shade has less contrast than the take's axis).
+    cv::Mat al(win.size(), CV_32F);
+    float peak = 0;
+    for (int y = 0; y < win.height; ++y) {
+      const cv::Vec3b* row = frame.ptr<cv::Vec3b>(win.y + y) + win.x;
+      const uchar* mrow = vd.mask.ptr<uchar>(oy + y) + ox;
+      const cv::Vec3f* brow = back->half.ptr<cv::Vec3f>((win.y + y - back->origin.y) / 2);
+      float* arow = al.ptr<float>(y);
+      for (int x = 0; x < win.width; ++x) {
+        const cv::Vec3f& b = brow[(win.x + x - back->origin.x) / 2];
+        const cv::Vec3d d(row[x][0] - b[0], row[x][1] - b[1], row[x][2] - b[2]);
+        bool on = false;
+        const double a = Along(d, &on);
+        arow[x] = (mrow[x] && on) ? static_cast<float>(a) : 0.0f;
+        if (arow[x] > peak && accept.contains(cv::Point(win.x + x, win.y + y))) peak = arow[x];
+      }
+    }
+    const float thr = static_cast<float>(std::max(back->min_contrast, 0.45 * peak));
+    for (int y = 0; y < win.height; ++y) {
+      const float* arow = al.ptr<float>(y);
+      uchar* crow = core.ptr<uchar>(y);
+      for (int x = 0; x < win.width; ++x) crow[x] = arow[x] >= thr ? 255 : 0;
+    }
   }
   cv::Mat lab, stats, cents;
   const int n = cv::connectedComponentsWithStats(core, lab, stats, cents, 8, CV_32S);
@@ -259,6 +535,15 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
       axis = mc - mr;
     }
     const double axis2 = axis.dot(axis);
+    if (back && blob_gate_) {
+      // A blob of the contrast score is a dot only if its own colour offset points along the
+      // take's axis and holds a good part of it: skin texture, shading edges and compression
+      // blocks can score along the axis pixel by pixel, but not as a whole.
+      if (ring_n < 6) continue;
+      const double blob_along = axis.dot(axis_) / axis2_;
+      if (blob_along < kMinBlobContrast || blob_along * blob_along * axis2_ < kMinBlobCos2 * axis2)
+        continue;
+    }
     if (ring_n < 6 || axis2 < 25.0) {  // no usable background: fall back to the intensity centroid
       d.u_px = core_vx / core_v;
       d.v_px = core_vy / core_v;
@@ -266,9 +551,13 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
       out->push_back(d);
       continue;
     }
-    auto project = [&](const cv::Vec3b& p) {
-      return (cv::Vec3d(p[0], p[1], p[2]) - mr).dot(axis) / axis2;
-    };
+    // The coverage is read along the colour axis; on a lossy copy along luma (full resolution
+    // there, while the chroma is halved and smeared) where the dot differs from the skin in
+    // luma by enough to measure.
+    const double luma_contrast = axis.dot(kLumaBgr);
+    const bool by_luma = back != nullptr && std::abs(luma_contrast) >= std::max(4.0, 0.12 * std::sqrt(axis2));
+    const cv::Vec3d pv = by_luma ? kLumaBgr * (1.0 / luma_contrast) : axis * (1.0 / axis2);
+    auto project = [&](const cv::Vec3b& p) { return (cv::Vec3d(p[0], p[1], p[2]) - mr).dot(pv); };
     // Least-squares plane s = p0 + p1 (x - cx) + p2 (y - cy) over the ring.
     double A[3][3] = {{0}}, B[3] = {0};
     for (size_t k = 0; k < ring.size(); ++k) {
@@ -291,7 +580,8 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
                        (plane[0] + plane[1] * (ring[k].x - c0.x) + plane[2] * (ring[k].y - c0.y));
       scatter2 += r * r;
     }
-    if (std::sqrt(scatter2 / ring.size()) > options_.max_background_scatter) {
+    const double max_scatter = back ? 0.25 : options_.max_background_scatter;
+    if (std::sqrt(scatter2 / ring.size()) > max_scatter) {
       d.u_px = core_vx / core_v;
       d.v_px = core_vy / core_v;
       d.area_px = area;
@@ -328,7 +618,7 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
         const cv::Vec3d c = cv::Vec3d(row[x][0], row[x][1], row[x][2]) - mr;
         const double along = c.dot(axis) / axis2;
         const double off2 = c.dot(c) - along * along * axis2;
-        if (lrow[x] != i && off2 > 0.25 * axis2) continue;
+        if (lrow[x] != i && off2 > (back ? 1.0 : 0.25) * axis2) continue;
         const double w = std::clamp((project(row[x]) - bg) / full, 0.0, 1.0);
         sw += w;
         swx += w * fx;
@@ -339,6 +629,7 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
     d.u_px = swx / sw;
     d.v_px = swy / sw;
     d.area_px = sw;
+    if (axes) axes->push_back(axis);
     out->push_back(d);
   }
 }

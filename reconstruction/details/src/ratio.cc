@@ -8,11 +8,15 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#include <immintrin.h>
+#endif
 
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "mirrorcap/common/errors.h"
+
 
 namespace mirrorcap {
 
@@ -360,6 +364,7 @@ struct RatioExtractor::Impl {
   cv::Mat highpass0;     // CV_8U log-intensity high-pass of the neutral (flow input, flow scale)
   cv::Mat texture_w;     // CV_32F flow weights at flow scale: texture strength inside the mask
   cv::Mat energy0;       // CV_32F local high-pass energy of the neutral at flow scale
+  cv::Mat h0;            // CV_32F highpass0 in ln units
   double texture_prior = 0;
   int flow_scale = 1;
   double radius_px = 4;
@@ -367,8 +372,9 @@ struct RatioExtractor::Impl {
   RbfBasis basis;
   cv::Ptr<cv::DISOpticalFlow> flow;
   // Work buffers reused between frames (fresh large allocations cost page faults per frame).
-  cv::Mat frame_f, map, warped, warped8, dev, dev_s, conf, flow_up, grid, composed, log_ratio;
-  cv::Mat frame_luma, warped_luma;  // CV_32F with the flow: the frame's luminance, RBF-warped (roi)
+  cv::Mat frame_f, map, warped, warped8, dev, dev_s, conf, flow_small, composed, log_ratio;
+  cv::Mat frame_src;  // with the flow: the frame as resampled, CV_8UC4 (8-bit BGR frames) or CV_32FC4 levels
+  cv::Mat warped_luma;  // CV_32F with the flow: the RBF-warped frame's luminance (roi)
 };
 
 namespace {
@@ -629,6 +635,7 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
     m.texture_w = e.mul(inside);
     m.texture_prior = ro.prior_weight * cv::mean(m.texture_w, inside > 0.5)[0] + 1e-9;
     m.energy0 = LocalEnergy(m.highpass0, 3.0 / m.flow_scale);
+    m.highpass0.convertTo(m.h0, CV_32F, 0.5 / 255.0);
     m.flow = cv::DISOpticalFlow::create(ro.flow_preset == 0   ? cv::DISOpticalFlow::PRESET_ULTRAFAST
                                         : ro.flow_preset == 1 ? cv::DISOpticalFlow::PRESET_FAST
                                                               : cv::DISOpticalFlow::PRESET_MEDIUM);
@@ -650,7 +657,9 @@ namespace {
 // The share of the local squared difference between the high-passes h0 and h1 (CV_32F, flow
 // scale) that the flow `flow` (h0(p) ~ h1(p + flow)) explains: (e0 - e1) / (e0 + noise^2) >= 0,
 // e0 and e1 the Gaussian (sigma) means of (h1 - h0)^2 without and with the flow applied.
-cv::Mat ExplainedShare(const cv::Mat& h0, const cv::Mat& h1, const cv::Mat& flow, double sigma, double noise) {
+// e0 is the same for every flow: computed by the first call (empty `e0`) and reused.
+cv::Mat ExplainedShare(const cv::Mat& h0, const cv::Mat& h1, const cv::Mat& flow, double sigma, double noise,
+                       cv::Mat& e0) {
   cv::Mat h1w, grid(flow.size(), CV_32FC2);
   for (int y = 0; y < flow.rows; ++y) {
     const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
@@ -658,19 +667,27 @@ cv::Mat ExplainedShare(const cv::Mat& h0, const cv::Mat& h1, const cv::Mat& flow
     for (int x = 0; x < flow.cols; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
   }
   cv::remap(h1, h1w, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-  cv::Mat d0 = h1 - h0, d1 = h1w - h0, e0, e1;
-  cv::GaussianBlur(d0.mul(d0), e0, {0, 0}, sigma);
+  if (e0.empty()) {
+    cv::Mat d0 = h1 - h0;
+    cv::GaussianBlur(d0.mul(d0), e0, {0, 0}, sigma);
+  }
+  cv::Mat d1 = h1w - h0, e1;
   cv::GaussianBlur(d1.mul(d1), e1, {0, 0}, sigma);
-  cv::Mat gain;
-  cv::divide(e0 - e1, e0 + noise * noise, gain);
-  cv::max(gain, 0.0, gain);
+  cv::Mat gain(flow.size(), CV_32F);
+  const float n2 = static_cast<float>(noise * noise);
+  for (int y = 0; y < flow.rows; ++y) {
+    const float *a = e0.ptr<float>(y), *b = e1.ptr<float>(y);
+    float* o = gain.ptr<float>(y);
+    for (int x = 0; x < flow.cols; ++x) o[x] = std::max((a[x] - b[x]) / (a[x] + n2), 0.0f);
+  }
   return gain;
 }
 
 // The smoothed residual flow (neutral px, roi layout) between the high-passes of the neutral and
 // of `warped_luma` (the RBF-warped frame's luminance over the roi), regularised so it cannot
 // bend to absorb a crease (see RefineOptions).
-// Returns the flow in m.flow_up (roi size) and its RMS inside the mask (px).
+// Returns the flow in m.flow_small (CV_32FC2 at flow scale, full-resolution px) and its RMS
+// inside the mask (px).
 double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_luma) {
   const RefineOptions& ro = m.options.refine;
   const int sc = m.flow_scale;
@@ -681,80 +698,404 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_luma) {
   // texture, made robust by reweighting (IRLS, Gaussian weights on the distance to the current
   // smooth field): a wrinkle has no counterpart in the neutral frame, so the raw flow around
   // it disagrees with its neighbourhood and loses its say.
-  std::vector<cv::Mat> r;
-  cv::split(raw, r);
-  std::vector<cv::Mat> f = {cv::Mat::zeros(raw.size(), CV_32F), cv::Mat::zeros(raw.size(), CV_32F)};
-  // A copy: assigning a MatExpr to a Mat writes into its buffer, which must not be the
-  // extractor's texture weights (they would shrink with every frame).
-  cv::Mat w0 = m.texture_w.clone();
+  const int rows = raw.rows, cols = raw.cols;
+  cv::Mat w0 = m.texture_w.clone();  // (a copy: the extractor's weights must not change)
   if (ro.reject_new_structure) {
     // A wrinkle (or any detail the neutral lacks) adds high-pass energy in the frame only;
     // there the raw flow matches structure that has no counterpart: weight (E0 / E1)^2.
     const cv::Mat e1 = LocalEnergy(hp1, 3.0 / sc);
-    cv::Mat q;
-    cv::divide(m.energy0 + 1e-6, e1 + 1e-6, q);
-    cv::min(q, 1.0, q);
-    w0 = m.texture_w.mul(q.mul(q));
+    for (int y = 0; y < rows; ++y) {
+      const float *a = m.energy0.ptr<float>(y), *b = e1.ptr<float>(y);
+      float* w = w0.ptr<float>(y);
+      for (int x = 0; x < cols; ++x) {
+        const float q = std::min((a[x] + 1e-6f) / (b[x] + 1e-6f), 1.0f);
+        w[x] *= q * q;
+      }
+    }
   }
-  cv::Mat h0, h1;
+  cv::Mat h1, e0;
   if (ro.evidence_sigma_px > 0) {
     // Evidence: a raw vector counts only as far as it explains a photometric residual (see
     // ExplainedShare). On bare skin and on a wrinkle the neutral has no counterpart for, no
     // flow explains much, so the RBF warp stays as it is.
-    m.highpass0.convertTo(h0, CV_32F, 0.5 / 255.0);
     hp1.convertTo(h1, CV_32F, 0.5 / 255.0);
-    w0 = w0.mul(ExplainedShare(h0, h1, raw, ro.evidence_sigma_px / sc, ro.evidence_noise));
+    w0 = w0.mul(ExplainedShare(m.h0, h1, raw, ro.evidence_sigma_px / sc, ro.evidence_noise, e0));
   }
-  cv::Mat w = w0.clone();
+  // Each pass: one Gaussian of (w, w r_x, w r_y) together, then f = G * (w r) / (G * w + prior).
   const double tau = ro.robust_px / sc;  // px: raw vectors this far off keep ~60 % weight
   const double sg = ro.smooth_sigma_px / sc;
+  const float kexp = static_cast<float>(-0.5 / (tau * tau)), prior = static_cast<float>(m.texture_prior);
+  cv::Mat packed(raw.size(), CV_32FC3), blurred, sf(raw.size(), CV_32FC2, cv::Scalar::all(0));
+  cv::Mat rw(1, cols, CV_32F);
   for (int it = 0; it < 3; ++it) {
-    if (it > 0) {
-      cv::Mat d0 = r[0] - f[0], d1 = r[1] - f[1], d2 = d0.mul(d0) + d1.mul(d1);
-      cv::Mat rw;
-      cv::exp(d2 * (-0.5 / (tau * tau)), rw);
-      w = w0.mul(rw);
+    for (int y = 0; y < rows; ++y) {
+      const float* rr = raw.ptr<float>(y);
+      const float* ww = w0.ptr<float>(y);
+      const float* ff = sf.ptr<float>(y);
+      float* pk = packed.ptr<float>(y);
+      float* e = rw.ptr<float>();
+      if (it > 0) {
+        for (int x = 0; x < cols; ++x) {
+          const float d0 = rr[2 * x] - ff[2 * x], d1 = rr[2 * x + 1] - ff[2 * x + 1];
+          e[x] = (d0 * d0 + d1 * d1) * kexp;
+        }
+        cv::exp(rw, rw);
+      }
+      for (int x = 0; x < cols; ++x) {
+        const float w = it > 0 ? ww[x] * e[x] : ww[x];
+        pk[3 * x] = w;
+        pk[3 * x + 1] = rr[2 * x] * w;
+        pk[3 * x + 2] = rr[2 * x + 1] * w;
+      }
     }
-    cv::Mat den;
-    cv::GaussianBlur(w, den, {0, 0}, sg);
-    den += m.texture_prior;
-    for (int c = 0; c < 2; ++c) {
-      cv::Mat num;
-      cv::GaussianBlur(r[c].mul(w), num, {0, 0}, sg);
-      cv::divide(num, den, f[c]);
+    cv::GaussianBlur(packed, blurred, {0, 0}, sg);
+    for (int y = 0; y < rows; ++y) {
+      const float* b = blurred.ptr<float>(y);
+      float* ff = sf.ptr<float>(y);
+      for (int x = 0; x < cols; ++x) {
+        const float den = b[3 * x] + prior;
+        ff[2 * x] = b[3 * x + 1] / den;
+        ff[2 * x + 1] = b[3 * x + 2] / den;
+      }
     }
   }
+  cv::Mat g;
   if (ro.validate_flow && ro.evidence_sigma_px > 0) {
     // The smoothed field is kept only as far as it explains the residual where it is applied:
     // the smoothing must not carry a feature's correction onto skin that does not want it.
-    cv::Mat sf;
-    cv::merge(f, sf);
-    cv::Mat g = ExplainedShare(h0, h1, sf, ro.evidence_sigma_px / sc, ro.evidence_noise);
+    g = ExplainedShare(m.h0, h1, sf, ro.evidence_sigma_px / sc, ro.evidence_noise, e0);
     cv::min(g * 2.0, 1.0, g);
     cv::GaussianBlur(g, g, {0, 0}, ro.evidence_sigma_px / sc);
-    f[0] = f[0].mul(g);
-    f[1] = f[1].mul(g);
   }
-  cv::Mat len;
-  cv::magnitude(f[0], f[1], len);
-  const double lim = ro.max_residual_px / sc;
-  cv::Mat scale = cv::min(1.0, lim / cv::max(len, 1e-6)) * static_cast<double>(sc);
-  f[0] = f[0].mul(scale);
-  f[1] = f[1].mul(scale);
-  // RMS inside the mask, at flow scale (before upsampling).
-  cv::Mat sq = f[0].mul(f[0]) + f[1].mul(f[1]);
-  const cv::Mat inside = m.texture_w > 0;
-  const double rms = cv::countNonZero(inside) > 0 ? std::sqrt(cv::mean(sq, inside)[0]) : 0.0;
-  cv::Mat flow;
-  cv::merge(f, flow);
-  if (sc > 1) {
-    cv::resize(flow, m.flow_up, warped_luma.size(), 0, 0, cv::INTER_LINEAR);
-  } else {
-    flow.copyTo(m.flow_up);
+  // Clamped to max_residual_px, in full-resolution px, interleaved; RMS inside the mask (at
+  // flow scale).
+  const float lim = static_cast<float>(ro.max_residual_px / sc), fsc = static_cast<float>(sc);
+  m.flow_small.create(sf.size(), CV_32FC2);
+  double sum_sq = 0;
+  long n_in = 0;
+  for (int y = 0; y < rows; ++y) {
+    const float *ff = sf.ptr<float>(y), *tw = m.texture_w.ptr<float>(y);
+    const float* gg = g.empty() ? nullptr : g.ptr<float>(y);
+    float* o = m.flow_small.ptr<float>(y);
+    for (int x = 0; x < cols; ++x) {
+      float fx = ff[2 * x], fy = ff[2 * x + 1];
+      if (gg) fx *= gg[x], fy *= gg[x];
+      const float len = std::sqrt(fx * fx + fy * fy);
+      const float k = std::min(1.0f, lim / std::max(len, 1e-6f)) * fsc;
+      const float a = fx * k, b = fy * k;
+      o[2 * x] = a;
+      o[2 * x + 1] = b;
+      if (tw[x] > 0) {
+        sum_sq += a * a + b * b;
+        ++n_in;
+      }
+    }
   }
-  return rms;
+  return n_in > 0 ? std::sqrt(sum_sq / n_in) : 0.0;
 }
 
+
+// Resampling of the frame, hand-written for the refined path: cv::remap converts a float map to
+// fixed point on every call, which costs as much as the interpolation itself, and the refined
+// path resamples twice (the luminance through the RBF map, the colours through the composed
+// map) and composes the maps by a third remap. Here the composition and the colour resampling
+// are one pass, the frame is read as 4-channel pixels (8-bit BGRx, or float levels), and AVX2
+// gathers take eight output pixels at a time where the CPU has them.
+//
+// The frame is interpolated as cv::remap's INTER_LINEAR does it: the position rounded to
+// 1/32 px (INTER_TAB_SIZE; a map that is the identity up to rounding gives the pixels exactly),
+// taps outside replicated from the border. The maps are composed in float (cv::remap rounded
+// those positions to 1/32 px too).
+
+// Tap positions and weights of one sample (the position clamped first: NaN and far outside
+// land beyond the border, where replication gives the same as any other outside position).
+struct Taps {
+  int x0, x1, y0, y1;
+  float ax, ay;
+};
+inline Taps TabTaps(float x, float y, int w, int h) {
+  x = x > -2.0f ? (x < w + 1.0f ? x : w + 1.0f) : -2.0f;
+  y = y > -2.0f ? (y < h + 1.0f ? y : h + 1.0f) : -2.0f;
+  const int ix = cvRound(x * 32.0f), iy = cvRound(y * 32.0f);
+  Taps t;
+  t.x0 = std::clamp(ix >> 5, 0, w - 1);
+  t.x1 = std::clamp((ix >> 5) + 1, 0, w - 1);
+  t.y0 = std::clamp(iy >> 5, 0, h - 1);
+  t.y1 = std::clamp((iy >> 5) + 1, 0, h - 1);
+  t.ax = (ix & 31) * (1.0f / 32);
+  t.ay = (iy & 31) * (1.0f / 32);
+  return t;
+}
+
+inline float Lerp2(float a, float b, float d, float e, float ax, float ay) {
+  const float top = a + ax * (b - a), bot = d + ax * (e - d);
+  return top + ay * (bot - top);
+}
+
+// B, G, R of a 4-channel frame (CV_8UC4 or CV_32FC4 levels) at (x, y).
+template <typename T>
+inline void SampleBgr(const cv::Mat& f, float x, float y, float* out) {
+  const Taps t = TabTaps(x, y, f.cols, f.rows);
+  const T* r0 = f.ptr<T>(t.y0);
+  const T* r1 = f.ptr<T>(t.y1);
+  for (int c = 0; c < 3; ++c)
+    out[c] = Lerp2(r0[4 * t.x0 + c], r0[4 * t.x1 + c], r1[4 * t.x0 + c], r1[4 * t.x1 + c], t.ax, t.ay);
+}
+
+template <typename T>
+inline float SampleLuma(const cv::Mat& f, float x, float y) {
+  const Taps t = TabTaps(x, y, f.cols, f.rows);
+  const T *r0 = f.ptr<T>(t.y0), *r1 = f.ptr<T>(t.y1);
+  auto l = [](const T* p) { return LumaOf(p[0], p[1], p[2]); };
+  return Lerp2(l(r0 + 4 * t.x0), l(r0 + 4 * t.x1), l(r1 + 4 * t.x0), l(r1 + 4 * t.x1), t.ax, t.ay);
+}
+
+// map(q) for q in map's own pixels (roi layout), bilinear in float, border replicated.
+inline void SampleMap(const cv::Mat& map, float qx, float qy, float* out) {
+  const int W = map.cols, H = map.rows;
+  qx = std::clamp(qx, 0.0f, static_cast<float>(W - 1));
+  qy = std::clamp(qy, 0.0f, static_cast<float>(H - 1));
+  const int x0 = static_cast<int>(qx), y0 = static_cast<int>(qy);
+  const int x1 = std::min(x0 + 1, W - 1), y1 = std::min(y0 + 1, H - 1);
+  const float ax = qx - x0, ay = qy - y0;
+  const float *m0 = map.ptr<float>(y0), *m1 = map.ptr<float>(y1);
+  for (int c = 0; c < 2; ++c) out[c] = Lerp2(m0[2 * x0 + c], m0[2 * x1 + c], m1[2 * x0 + c], m1[2 * x1 + c], ax, ay);
+}
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define MIRRORCAP_RATIO_AVX2 __attribute__((target("avx2,fma")))
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+
+// Eight (x, y) pairs, interleaved, into an x and a y vector.
+MIRRORCAP_RATIO_AVX2 inline void Deinterleave8(const float* p, __m256& x, __m256& y) {
+  const __m256 a = _mm256_loadu_ps(p), b = _mm256_loadu_ps(p + 8);
+  x = _mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0))), 0xD8));
+  y = _mm256_castpd_ps(_mm256_permute4x64_pd(_mm256_castps_pd(_mm256_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1))), 0xD8));
+}
+
+MIRRORCAP_RATIO_AVX2 inline __m256 Lerp8(__m256 a, __m256 b, __m256 t) {
+  return _mm256_add_ps(a, _mm256_mul_ps(t, _mm256_sub_ps(b, a)));
+}
+
+// TabTaps for eight positions: pixel indices (row * pitch + column, pitch in pixels) of the four
+// taps and the two weights.
+struct Taps8 {
+  __m256i i00, i01, i10, i11;
+  __m256 ax, ay;
+};
+MIRRORCAP_RATIO_AVX2 inline Taps8 TabTaps8(__m256 x, __m256 y, int w, int h, int pitch) {
+  const __m256 lo = _mm256_set1_ps(-2.0f);
+  x = _mm256_min_ps(_mm256_max_ps(x, lo), _mm256_set1_ps(w + 1.0f));  // (max_ps(NaN, lo) = lo)
+  y = _mm256_min_ps(_mm256_max_ps(y, lo), _mm256_set1_ps(h + 1.0f));
+  const __m256 k32 = _mm256_set1_ps(32.0f), inv32 = _mm256_set1_ps(1.0f / 32);
+  const __m256i ix = _mm256_cvtps_epi32(_mm256_mul_ps(x, k32)), iy = _mm256_cvtps_epi32(_mm256_mul_ps(y, k32));
+  const __m256i m31 = _mm256_set1_epi32(31), one = _mm256_set1_epi32(1), zero = _mm256_setzero_si256();
+  const __m256i wm = _mm256_set1_epi32(w - 1), hm = _mm256_set1_epi32(h - 1);
+  const __m256i x0 = _mm256_srai_epi32(ix, 5), y0 = _mm256_srai_epi32(iy, 5);
+  const __m256i xa = _mm256_min_epi32(_mm256_max_epi32(x0, zero), wm);
+  const __m256i xb = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(x0, one), zero), wm);
+  const __m256i ya = _mm256_min_epi32(_mm256_max_epi32(y0, zero), hm);
+  const __m256i yb = _mm256_min_epi32(_mm256_max_epi32(_mm256_add_epi32(y0, one), zero), hm);
+  const __m256i p = _mm256_set1_epi32(pitch);
+  const __m256i ra = _mm256_mullo_epi32(ya, p), rb = _mm256_mullo_epi32(yb, p);
+  Taps8 t;
+  t.i00 = _mm256_add_epi32(ra, xa);
+  t.i01 = _mm256_add_epi32(ra, xb);
+  t.i10 = _mm256_add_epi32(rb, xa);
+  t.i11 = _mm256_add_epi32(rb, xb);
+  t.ax = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_and_si256(ix, m31)), inv32);
+  t.ay = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_and_si256(iy, m31)), inv32);
+  return t;
+}
+
+// B, G, R of the taps of an 8-bit BGRx frame (one 32-bit gather per tap) or a float one.
+MIRRORCAP_RATIO_AVX2 inline void Gather3(const uchar* base, __m256i idx, __m256* c) {
+  const __m256i v = _mm256_i32gather_epi32(reinterpret_cast<const int*>(base), idx, 4);
+  const __m256i ff = _mm256_set1_epi32(0xFF);
+  c[0] = _mm256_cvtepi32_ps(_mm256_and_si256(v, ff));
+  c[1] = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(v, 8), ff));
+  c[2] = _mm256_cvtepi32_ps(_mm256_and_si256(_mm256_srli_epi32(v, 16), ff));
+}
+MIRRORCAP_RATIO_AVX2 inline void Gather3(const float* base, __m256i idx, __m256* c) {
+  const __m256i i4 = _mm256_slli_epi32(idx, 2);
+  c[0] = _mm256_i32gather_ps(base, i4, 4);
+  c[1] = _mm256_i32gather_ps(base + 1, i4, 4);
+  c[2] = _mm256_i32gather_ps(base + 2, i4, 4);
+}
+
+MIRRORCAP_RATIO_AVX2 inline __m256 Luma8(const __m256* c) {
+  return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(c[0], _mm256_set1_ps(0.114f)), _mm256_mul_ps(c[1], _mm256_set1_ps(0.587f))),
+                       _mm256_mul_ps(c[2], _mm256_set1_ps(0.299f)));
+}
+
+template <typename T>
+MIRRORCAP_RATIO_AVX2 void WarpLumaAvx2(const cv::Mat& f, const cv::Mat& map, cv::Mat& out) {
+  const T* base = f.ptr<T>();
+  const int pitch = static_cast<int>(f.step1() / 4);
+  for (int y = 0; y < map.rows; ++y) {
+    const float* mp = map.ptr<float>(y);
+    float* o = out.ptr<float>(y);
+    int x = 0;
+    for (; x + 8 <= map.cols; x += 8) {
+      __m256 X, Y;
+      Deinterleave8(mp + 2 * x, X, Y);
+      const Taps8 t = TabTaps8(X, Y, f.cols, f.rows, pitch);
+      __m256 c[3];
+      Gather3(base, t.i00, c);
+      const __m256 l00 = Luma8(c);
+      Gather3(base, t.i01, c);
+      const __m256 l01 = Luma8(c);
+      Gather3(base, t.i10, c);
+      const __m256 l10 = Luma8(c);
+      Gather3(base, t.i11, c);
+      const __m256 l11 = Luma8(c);
+      _mm256_storeu_ps(o + x, Lerp8(Lerp8(l00, l01, t.ax), Lerp8(l10, l11, t.ax), t.ay));
+    }
+    for (; x < map.cols; ++x) o[x] = SampleLuma<T>(f, mp[2 * x], mp[2 * x + 1]);
+  }
+}
+
+// One row of ComposeAndWarp from the upsampled flow `fl` (interleaved, map px).
+template <typename T>
+MIRRORCAP_RATIO_AVX2 void ComposeRowAvx2(const cv::Mat& f, const cv::Mat& map, int y, const float* fl, float* cm,
+                                          float* o) {
+  const int W = map.cols, H = map.rows;
+  const float* mbase = map.ptr<float>();
+  const int mpitch = static_cast<int>(map.step1() / 2);
+  const T* base = f.ptr<T>();
+  const int pitch = static_cast<int>(f.step1() / 4);
+  const __m256 wmax = _mm256_set1_ps(static_cast<float>(W - 1)), hmax = _mm256_set1_ps(static_cast<float>(H - 1));
+  const __m256 zero = _mm256_setzero_ps(), yv = _mm256_set1_ps(static_cast<float>(y));
+  const __m256i one = _mm256_set1_epi32(1), wm = _mm256_set1_epi32(W - 1), hm = _mm256_set1_epi32(H - 1);
+  const __m256i mp = _mm256_set1_epi32(mpitch);
+  const __m256 step8 = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  int x = 0;
+  for (; x + 8 <= W; x += 8) {
+    __m256 FX, FY;
+    Deinterleave8(fl + 2 * x, FX, FY);
+    const __m256 qx = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(_mm256_add_ps(_mm256_set1_ps(static_cast<float>(x)), step8), FX), zero), wmax);
+    const __m256 qy = _mm256_min_ps(_mm256_max_ps(_mm256_add_ps(yv, FY), zero), hmax);
+    const __m256i x0 = _mm256_cvttps_epi32(qx), y0 = _mm256_cvttps_epi32(qy);
+    const __m256i x1 = _mm256_min_epi32(_mm256_add_epi32(x0, one), wm), y1 = _mm256_min_epi32(_mm256_add_epi32(y0, one), hm);
+    const __m256 ax = _mm256_sub_ps(qx, _mm256_cvtepi32_ps(x0)), ay = _mm256_sub_ps(qy, _mm256_cvtepi32_ps(y0));
+    const __m256i r0 = _mm256_mullo_epi32(y0, mp), r1 = _mm256_mullo_epi32(y1, mp);
+    const __m256i i00 = _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 1), i01 = _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 1);
+    const __m256i i10 = _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 1), i11 = _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 1);
+    __m256 P[2];
+    for (int c = 0; c < 2; ++c) {
+      const float* b = mbase + c;
+      P[c] = Lerp8(Lerp8(_mm256_i32gather_ps(b, i00, 4), _mm256_i32gather_ps(b, i01, 4), ax),
+                   Lerp8(_mm256_i32gather_ps(b, i10, 4), _mm256_i32gather_ps(b, i11, 4), ax), ay);
+    }
+    const __m256 lo = _mm256_unpacklo_ps(P[0], P[1]), hi = _mm256_unpackhi_ps(P[0], P[1]);
+    _mm256_storeu_ps(cm + 2 * x, _mm256_permute2f128_ps(lo, hi, 0x20));
+    _mm256_storeu_ps(cm + 2 * x + 8, _mm256_permute2f128_ps(lo, hi, 0x31));
+    const Taps8 t = TabTaps8(P[0], P[1], f.cols, f.rows, pitch);
+    __m256 c00[3], c01[3], c10[3], c11[3];
+    Gather3(base, t.i00, c00);
+    Gather3(base, t.i01, c01);
+    Gather3(base, t.i10, c10);
+    Gather3(base, t.i11, c11);
+    alignas(32) float v[3][8];
+    for (int c = 0; c < 3; ++c)
+      _mm256_store_ps(v[c], Lerp8(Lerp8(c00[c], c01[c], t.ax), Lerp8(c10[c], c11[c], t.ax), t.ay));
+    for (int k = 0; k < 8; ++k) {
+      o[3 * (x + k)] = v[0][k];
+      o[3 * (x + k) + 1] = v[1][k];
+      o[3 * (x + k) + 2] = v[2][k];
+    }
+  }
+  for (; x < W; ++x) {
+    SampleMap(map, x + fl[2 * x], y + fl[2 * x + 1], cm + 2 * x);
+    SampleBgr<T>(f, cm[2 * x], cm[2 * x + 1], o + 3 * x);
+  }
+}
+#endif
+
+template <typename T>
+void WarpLumaT(const cv::Mat& f, const cv::Mat& map, cv::Mat& out) {
+#ifdef MIRRORCAP_RATIO_AVX2
+  if (HasAvx2()) return WarpLumaAvx2<T>(f, map, out);
+#endif
+  for (int y = 0; y < map.rows; ++y) {
+    const float* mp = map.ptr<float>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < map.cols; ++x) o[x] = SampleLuma<T>(f, mp[2 * x], mp[2 * x + 1]);
+  }
+}
+
+// The luminance of the 4-channel frame `f` resampled through `map` (CV_32FC2, full-image px)
+// into `out` (CV_32F, map's size).
+void WarpLuma(const cv::Mat& f, const cv::Mat& map, cv::Mat& out) {
+  out.create(map.size(), CV_32F);
+  if (f.depth() == CV_8U) WarpLumaT<uchar>(f, map, out); else WarpLumaT<float>(f, map, out);
+}
+
+// cv::resize INTER_LINEAR's source positions for upsampling n_src samples to n_dst: taps
+// i0, i1 and the weight of i1.
+void LinearTaps(int n_src, int n_dst, std::vector<int>& i0, std::vector<int>& i1, std::vector<float>& a) {
+  i0.resize(n_dst);
+  i1.resize(n_dst);
+  a.resize(n_dst);
+  const double scale = static_cast<double>(n_src) / n_dst;
+  for (int d = 0; d < n_dst; ++d) {
+    float t = static_cast<float>((d + 0.5) * scale - 0.5);
+    int s = cvFloor(t);
+    t -= s;
+    if (s < 0) t = 0, s = 0;
+    if (s >= n_src - 1) t = 0, s = n_src - 1;
+    i0[d] = s;
+    i1[d] = std::min(s + 1, n_src - 1);
+    a[d] = t;
+  }
+}
+
+template <typename T>
+void ComposeAndWarpT(const cv::Mat& flow, const cv::Mat& map, const cv::Mat& f, cv::Mat& composed, cv::Mat& warped) {
+  const int W = map.cols, H = map.rows;
+  // cv::resize is separable, horizontal first: the flow's rows at the roi's width, then each
+  // roi row between two of them.
+  cv::Mat wide;
+  cv::resize(flow, wide, cv::Size(W, flow.rows), 0, 0, cv::INTER_LINEAR);
+  std::vector<int> ry0, ry1;
+  std::vector<float> ray;
+  LinearTaps(flow.rows, H, ry0, ry1, ray);
+  std::vector<float> row(2 * W);
+#ifdef MIRRORCAP_RATIO_AVX2
+  const bool avx2 = HasAvx2();
+#endif
+  for (int y = 0; y < H; ++y) {
+    // The flow upsampled to this row, as cv::resize would.
+    const float *f0 = wide.ptr<float>(ry0[y]), *f1 = wide.ptr<float>(ry1[y]);
+    const float ay = ray[y];
+    for (int x = 0; x < 2 * W; ++x) row[x] = f0[x] + ay * (f1[x] - f0[x]);
+    float* cm = composed.ptr<float>(y);
+    float* o = warped.ptr<float>(y);
+#ifdef MIRRORCAP_RATIO_AVX2
+    if (avx2) {
+      ComposeRowAvx2<T>(f, map, y, row.data(), cm, o);
+      continue;
+    }
+#endif
+    for (int x = 0; x < W; ++x) {
+      SampleMap(map, x + row[2 * x], y + row[2 * x + 1], cm + 2 * x);
+      SampleBgr<T>(f, cm[2 * x], cm[2 * x + 1], o + 3 * x);
+    }
+  }
+}
+
+// The residual flow (CV_32FC2 at flow scale, full-resolution px) upsampled as cv::resize
+// INTER_LINEAR does, composed with `map` (roi layout, full-image px): composed(p) =
+// map(p + flow(p)); and the 4-channel frame `f` resampled there into `warped` (CV_32FC3).
+void ComposeAndWarp(const cv::Mat& flow, const cv::Mat& map, const cv::Mat& f, cv::Mat& composed, cv::Mat& warped) {
+  composed.create(map.size(), CV_32FC2);
+  warped.create(map.size(), CV_32FC3);
+  if (f.depth() == CV_8U) ComposeAndWarpT<uchar>(flow, map, f, composed, warped);
+  else ComposeAndWarpT<float>(flow, map, f, composed, warped);
+}
 
 // RatioExtractor::Process's stages, in order, over the extractor's per-frame buffers.
 
@@ -804,16 +1145,21 @@ void Warp(RatioExtractor::Impl& m, const cv::Mat& frame_bgr, const std::vector<c
     cv::remap(frame_bgr, m.warped8, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
     if ((keep & kKeepWarp) || (ro.confidence && ro.measured_uncertainty)) m.warped8.convertTo(warped, CV_32F);
   } else {
-    ToFloatLevels(frame_bgr, frame);
     if (ro.mode == RefineMode::kFlow) {
       // The flow needs only the luminance of the RBF-warped frame (resampling and fill are
       // linear: the luminance of the warped colours, up to rounding); the colours are
-      // resampled once, through the refined map (Refine).
-      cv::transform(frame, m.frame_luma, cv::Matx13f(0.114f, 0.587f, 0.299f));
-      cv::remap(m.frame_luma, m.warped_luma, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      // resampled once, through the refined map (Refine). An 8-bit frame is sampled as it is.
+      if (frame_bgr.type() == CV_8UC3) {
+        cv::cvtColor(frame_bgr, m.frame_src, cv::COLOR_BGR2BGRA);
+      } else {
+        ToFloatLevels(frame_bgr, frame);
+        cv::cvtColor(frame, m.frame_src, cv::COLOR_BGR2BGRA);
+      }
+      WarpLuma(m.frame_src, map, m.warped_luma);
       ApplyFill(m.holes, m.warped_luma);
       return;
     }
+    ToFloatLevels(frame_bgr, frame);
     cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   }
   // (Without the flow the discs are only filled in the ratio: its taps lie outside them.)
@@ -826,23 +1172,12 @@ void Warp(RatioExtractor::Impl& m, const cv::Mat& frame_bgr, const std::vector<c
 // The flow refinement: the residual flow left after the RBF warp, composed into m.map, and the
 // frame warped (once) through the composed map.
 void Refine(RatioExtractor::Impl& m, FrameDetails& out) {
-  const cv::Rect roi = m.roi;
-  cv::Mat& map = m.map;
-  cv::Mat& frame = m.frame_f;
   cv::Mat& warped = m.warped;
   out.refine_rms_px = SmoothResidualFlow(m, m.warped_luma);
-  const cv::Mat& flow = m.flow_up;
-  // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow).
-  cv::Mat& grid = m.grid;
-  grid.create(roi.size(), CV_32FC2);
-  for (int y = 0; y < roi.height; ++y) {
-    cv::Vec2f* g = grid.ptr<cv::Vec2f>(y);
-    const cv::Vec2f* fl = flow.ptr<cv::Vec2f>(y);
-    for (int x = 0; x < roi.width; ++x) g[x] = cv::Vec2f(static_cast<float>(x), static_cast<float>(y)) + fl[x];
-  }
-  cv::remap(map, m.composed, grid, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+  // Compose: neutral p -> warped image at p + flow -> frame at map(p + flow), and the frame
+  // resampled there, in one pass.
+  ComposeAndWarp(m.flow_small, m.map, m.frame_src, m.composed, warped);
   std::swap(m.map, m.composed);
-  cv::remap(frame, warped, map, cv::noArray(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
   ApplyFill(m.holes, warped);
 }
 

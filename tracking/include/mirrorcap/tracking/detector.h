@@ -9,6 +9,15 @@
 // gradient does not pull the centre. kIntensity is the plain intensity-weighted centroid of the
 // thresholded blob (kept as the reference the accuracy tests compare with).
 // Blobs that touch the view polygon's border are marked `partial` (their centres are biased).
+//
+// Lossy copies (4:2:0 chroma, compression): there small dots lose most of their saturation and
+// their hue drifts toward the skin's, so the HSV gate misses them. On its first frame the
+// detector runs both ways and settles on the "reduced chroma" one when the HSV gate finds
+// clearly fewer of the dots the contrast score finds: each pixel is then scored by its
+// colour's offset from the local background (a box mean at half resolution, the chroma's own
+// grid) along the take's marker-minus-skin axis (learned from that frame's dots), with
+// thresholds from the frame's own scatter; centres are coverage-weighted on luma, which 4:2:0
+// keeps at full resolution (docs/tracking.md, "Detection").
 // Thread-safety: a MarkerDetector is immutable after construction except for the auto scan
 // step it settles on during its first Detect call; use one per thread.
 
@@ -67,6 +76,9 @@ class MarkerDetector {
   const ViewLayout& layout() const { return layout_; }
   const DetectorOptions& options() const { return options_; }
   int scan_step_px() const { return step_; }  // the stride in use (after auto settles)
+  // True once the first frame showed chroma too weak for the HSV gate (a lossy copy): the
+  // contrast-score path is in use.
+  bool reduced_chroma() const { return reduced_; }
 
   // Detections per view (index as in the layout), each list sorted by v then u.
   std::vector<std::vector<Detection>> Detect(const cv::Mat& frame_bgr);
@@ -82,9 +94,34 @@ class MarkerDetector {
     cv::Mat mask;    // CV_8U over roi, 255 inside the polygon
     cv::Mat inner;   // mask eroded by border_margin_px
   };
-  // Detects the blobs whose core lies in `win` (full-image px) of view `view`.
+  // The reduced-chroma path's local background: a masked box mean of the view at half
+  // resolution over `rect` (full-image px, inside the view's roi), CV_32FC3; pixel (x, y) of the
+  // frame reads it at ((x - origin.x) / 2, (y - origin.y) / 2).
+  struct Background {
+    cv::Mat half;
+    cv::Point origin;
+    double min_contrast = 0.3;  // a core pixel's least contrast along axis_, unitless
+  };
+  Background LocalBackground(const cv::Mat& frame, int view, const cv::Rect& rect) const;
+  std::vector<Detection> DetectViewHsv(const cv::Mat& frame, int view,
+                                       std::vector<cv::Vec3d>* axes);
+  // `min_contrast` (if set) receives the view's candidate threshold of this frame.
+  std::vector<Detection> DetectViewReduced(const cv::Mat& frame, int view,
+                                           std::vector<cv::Vec3d>* axes,
+                                           double* min_contrast) const;
+  // Detects the blobs whose core lies in `win` (full-image px) of view `view`: the core from the
+  // HSV gate, or with `bg` from the contrast score (and the centre from luma). `axes` (if set)
+  // receives each kept blob's core-minus-ring colour.
   void DetectInWindow(const cv::Mat& frame, int view, const cv::Rect& win,
-                      const cv::Rect& accept, std::vector<Detection>* out) const;
+                      const cv::Rect& accept, const Background* bg,
+                      std::vector<Detection>* out, std::vector<cv::Vec3d>* axes) const;
+  // Contrast of `p` over background `b` along axis_ (1 = a full marker), and whether its offset
+  // points along the axis (within 45 deg).
+  double Along(const cv::Vec3d& d, bool* on_axis) const {
+    const double al = d.dot(axis_) / axis2_;
+    *on_axis = al > 0 && 2 * al * al * axis2_ >= d.dot(d);
+    return al;
+  }
   bool InColor(const cv::Vec3b& p) const {
     return lut_[((p[0] >> 2) << 12) | ((p[1] >> 2) << 6) | (p[2] >> 2)] != 0;
   }
@@ -95,6 +132,16 @@ class MarkerDetector {
   bool auto_step_ = false;
   std::vector<ViewData> views_;
   std::vector<unsigned char> lut_;  // 6 bits per channel, B G R order
+  // Reduced-chroma path, settled on the first frame with dots.
+  bool settled_ = false;
+  bool reduced_ = false;
+  bool blob_gate_ = true;     // reduced path: blobs off the take's axis are no dots (off while
+                              // the first frame's decision counts)
+  cv::Vec3d axis_{0, 0, 0};   // the take's marker-minus-skin colour, 8-bit BGR units
+  double axis2_ = 1;
+  int box_half_px_ = 7;       // box mean's width at half resolution (odd), px
+  std::vector<double> view_contrast_;  // per view: the last frame's candidate threshold along
+                                       // axis_ (from its own scatter), unitless
 };
 
 }  // namespace mirrorcap
