@@ -521,11 +521,11 @@ double Worst(const std::vector<RunFigures>& runs, Fn fn, bool higher_is_worse = 
 
 // Today's worst figures of the default sweep (with the take's 3D review and the first-frames
 // flow; docs/tracking.md), with a margin: bounds that the figures must not get worse than.
-// Worst rig as rendered: recall 84.2 %, 38 wrong trusted rows, 10 far 3D points; H.264 copies
-// 331 wrong trusted rows, MJPEG copies 103.
+// Worst rig as rendered: recall 84.2 %, 38 wrong trusted rows, 10 far 3D points; with the
+// reduced-chroma detector on 4:2:0 frames, H.264 copies 212 wrong trusted rows, MJPEG copies 107.
 constexpr double kRecallBound = 0.81;
 constexpr double kWrongBound = 45, kFarBound = 14;
-constexpr double kH264WrongBound = 360, kMjpegWrongBound = 120;
+constexpr double kH264WrongBound = 240, kMjpegWrongBound = 120;
 
 // What the sweep holds on its worst rig today (20 rigs, 14 frames, seed 15; the figures in
 // docs/tracking.md). The goals already met are asserted as goals; the others at today's worst

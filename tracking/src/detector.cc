@@ -19,6 +19,8 @@ const cv::Vec3d kLumaBgr(0.114, 0.587, 0.299);
 // axis and lie within this (squared cosine) of its direction.
 constexpr double kMinBlobContrast = 0.35;
 constexpr double kMinBlobCos2 = 0.8;
+// ChromaFineShare below this: the frame's chroma went through 4:2:0 subsampling.
+constexpr double kSubsampledFineShare = 0.5;
 
 cv::Vec3d MedianVec(std::vector<cv::Vec3d> v) {
   cv::Vec3d m;
@@ -43,6 +45,42 @@ cv::Vec3d HsvToBgr(double h, double s, double v) {
   else if (hp < 5) r = x, b = c;
   else r = c, b = x;
   return {b + m, g + m, r + m};
+}
+
+// Share of the chroma's fine detail around the dots that a 4:2:0 round trip (2x2 area mean,
+// bilinear back) removes: Sum |C - S(C)|^2 / Sum |C - G(C)|^2 over Cr and Cb, G a Gaussian of
+// 1.5 px. A lossless frame keeps sharp chroma edges (and white chroma noise) at the dots, which
+// the round trip removes (about 0.3 and more); a decoded 4:2:0 file has none left to remove.
+// Windows are aligned to the 2x2 grid the codecs subsample on.
+double ChromaFineShare(const cv::Mat& frame, const std::vector<cv::Point2d>& centres, int half_px) {
+  double removed = 0, detail = 0;
+  const cv::Rect image(0, 0, frame.cols & ~1, frame.rows & ~1);
+  const int h = (half_px + 3) & ~1;
+  for (const cv::Point2d& c : centres) {
+    const int x0 = (cvFloor(c.x) - h) & ~1, y0 = (cvFloor(c.y) - h) & ~1;
+    const cv::Rect win = cv::Rect(x0, y0, 2 * h + 2, 2 * h + 2) & image;
+    if (win.width < 8 || win.height < 8 || (win.width & 1) || (win.height & 1) ||
+        (win.x & 1) || (win.y & 1))
+      continue;
+    cv::Mat ycc, f;
+    cv::cvtColor(frame(win), ycc, cv::COLOR_BGR2YCrCb);
+    ycc.convertTo(f, CV_32F);
+    cv::Mat half, back, blur;
+    cv::resize(f, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+    cv::resize(half, back, f.size(), 0, 0, cv::INTER_LINEAR);
+    cv::GaussianBlur(f, blur, cv::Size(), 1.5);
+    for (int y = 2; y < f.rows - 2; ++y) {
+      const cv::Vec3f* fr = f.ptr<cv::Vec3f>(y);
+      const cv::Vec3f* br = back.ptr<cv::Vec3f>(y);
+      const cv::Vec3f* gr = blur.ptr<cv::Vec3f>(y);
+      for (int x = 2; x < f.cols - 2; ++x)
+        for (int k = 1; k < 3; ++k) {
+          removed += double(fr[x][k] - br[x][k]) * (fr[x][k] - br[x][k]);
+          detail += double(fr[x][k] - gr[x][k]) * (fr[x][k] - gr[x][k]);
+        }
+    }
+  }
+  return detail > 0 ? removed / detail : 1.0;
 }
 }  // namespace
 
@@ -144,9 +182,20 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
             break;
           }
     }
+    {
+      std::vector<cv::Point2d> centres;
+      for (size_t v = 0; v < nv; ++v) {
+        for (const Detection& d : out[v]) centres.emplace_back(d.u_px, d.v_px);
+        for (const Detection& d : scored[v]) centres.emplace_back(d.u_px, d.v_px);
+      }
+      chroma_fine_share_ = ChromaFineShare(frame, centres, box_half_px_);
+    }
     if (n_hsv + n_score >= 3) {
       settled_ = true;
-      reduced_ = (n_score >= 3 && n_both < 0.8 * n_score);
+      // Both must say so: the chroma carries no fine detail (a decoded 4:2:0 file: the sweep's
+      // H.264 and MJPEG copies 0.40-0.45, its lossless takes 0.58-0.72), and the gate misses
+      // the dots (on lossless red takes the score also finds lips and ruddy skin).
+      reduced_ = chroma_fine_share_ < kSubsampledFineShare && n_score >= 3;
       if (reduced_) {
         // The washed-out dots' own colour is the axis the score should look along.
         if (score_axes.size() >= 3) {
@@ -163,9 +212,9 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
     if (std::getenv("MIRRORCAP_DETECT_DIAG"))
       std::fprintf(stderr,
                    "[ detect  ] first frame: HSV gate %zu dots, contrast score %zu (%zu both), "
-                   "reduced chroma %d, axis %.0f %.0f %.0f, box %d px\n",
+                   "reduced chroma %d, axis %.0f %.0f %.0f, box %d px, chroma fine share %.3f\n",
                    n_hsv, n_score, n_both, reduced_ ? 1 : 0, axis_[0], axis_[1], axis_[2],
-                   box_half_px_);
+                   box_half_px_, chroma_fine_share_);
   }
   if (auto_step_) {
     // Settle the stride once: every other pixel finds a dot whose core has >= 20 px.

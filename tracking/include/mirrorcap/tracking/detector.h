@@ -79,6 +79,10 @@ class MarkerDetector {
   // True once the first frame showed chroma too weak for the HSV gate (a lossy copy): the
   // contrast-score path is in use.
   bool reduced_chroma() const { return reduced_; }
+  // The first frame's share of the chroma's fine detail around the dots that a 4:2:0 round trip
+  // removes (about 0.4 on decoded H.264 / MJPEG files, 0.55 and more on lossless frames); the
+  // reduced-chroma path is taken only below 0.5.
+  double chroma_fine_share() const { return chroma_fine_share_; }
 
   // Detections per view (index as in the layout), each list sorted by v then u.
   std::vector<std::vector<Detection>> Detect(const cv::Mat& frame_bgr);
@@ -139,6 +143,7 @@ class MarkerDetector {
                               // the first frame's decision counts)
   cv::Vec3d axis_{0, 0, 0};   // the take's marker-minus-skin colour, 8-bit BGR units
   double axis2_ = 1;
+  double chroma_fine_share_ = 1;  // ChromaFineShare of the first frame (detector.cc)
   int box_half_px_ = 7;       // box mean's width at half resolution (odd), px
   std::vector<double> view_contrast_;  // per view: the last frame's candidate threshold along
                                        // axis_ (from its own scatter), unitless
