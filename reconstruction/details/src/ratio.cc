@@ -177,6 +177,23 @@ void ApplyFillT(const FillStencil& st, float* img) {
   }
 }
 
+#if defined(__SSE2__)
+// Four channels (the ratio's B, G, R, L): one vector per tap, the same sums in the same order.
+template <>
+void ApplyFillT<4>(const FillStencil& st, float* img) {
+  for (size_t k = 0; k < st.hole.size(); ++k) {
+    const int b = st.begin[k], e = st.begin[k + 1];
+    const __m128 v0 = _mm_loadu_ps(img + static_cast<size_t>(st.tap[b]) * 4);
+    __m128 acc = _mm_setzero_ps();
+    for (int t = b + 1; t < e; ++t) {
+      const __m128 v = _mm_loadu_ps(img + static_cast<size_t>(st.tap[t]) * 4);
+      acc = _mm_add_ps(acc, _mm_mul_ps(_mm_set1_ps(st.weight[t]), _mm_sub_ps(v, v0)));
+    }
+    _mm_storeu_ps(img + static_cast<size_t>(st.hole[k]) * 4, _mm_add_ps(v0, acc));
+  }
+}
+#endif
+
 void ApplyFill(const FillStencil& st, cv::Mat& img) {
   CV_Assert(img.depth() == CV_32F && img.isContinuous() && img.cols == st.cols);
   float* p = img.ptr<float>();
@@ -355,6 +372,7 @@ struct RatioExtractor::Impl {
   cv::Mat noise_energy;  // CV_32F residual energy the sensor noise alone explains, x margin
   cv::Mat lk_gx, lk_gy;  // CV_32F grad ln L_0 over roi (shift projection)
   cv::Mat lk_ixx, lk_ixy, lk_iyy;  // CV_32F inverse of G * (g g^T) + edge_floor^2 I
+  cv::Mat lk_gr, lk_grb;  // CV_32FC2 work buffers: g r and its Gaussian
   cv::Mat holes_full;    // CV_8U the discs, full image
   cv::Mat dev_noise_var; // CV_32F noise variance of the (smoothed) ratio deviation over roi
   double noise_sigma = 1;  // luminance noise sd, levels
@@ -972,6 +990,11 @@ MIRRORCAP_RATIO_AVX2 void ComposeRowAvx2(const cv::Mat& f, const cv::Mat& map, i
   const __m256i one = _mm256_set1_epi32(1), wm = _mm256_set1_epi32(W - 1), hm = _mm256_set1_epi32(H - 1);
   const __m256i mp = _mm256_set1_epi32(mpitch);
   const __m256 step8 = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 quarter = _mm256_set1_ps(0.25f), half = _mm256_set1_ps(0.5f);
+  const bool taylor = y > 0 && y + 1 < H;
+  const float* mrow = map.ptr<float>(y);
+  const float* mup = map.ptr<float>(std::max(y - 1, 0));
+  const float* mdn = map.ptr<float>(std::min(y + 1, H - 1));
   int x = 0;
   for (; x + 8 <= W; x += 8) {
     __m256 FX, FY;
@@ -985,10 +1008,25 @@ MIRRORCAP_RATIO_AVX2 void ComposeRowAvx2(const cv::Mat& f, const cv::Mat& map, i
     const __m256i i00 = _mm256_slli_epi32(_mm256_add_epi32(r0, x0), 1), i01 = _mm256_slli_epi32(_mm256_add_epi32(r0, x1), 1);
     const __m256i i10 = _mm256_slli_epi32(_mm256_add_epi32(r1, x0), 1), i11 = _mm256_slli_epi32(_mm256_add_epi32(r1, x1), 1);
     __m256 P[2];
+    const __m256 f2 = _mm256_add_ps(_mm256_mul_ps(FX, FX), _mm256_mul_ps(FY, FY));
+    if (taylor && x > 0 && x + 9 <= W && _mm256_movemask_ps(_mm256_cmp_ps(f2, quarter, _CMP_LT_OQ)) == 0xFF) {
+      // Every shift below 0.5 px: map(p) + J(p) f with central differences (within 0.003 px
+      // of the bilinear value on the fixtures; cv::remap's 1/32 px positions were 0.02 px).
+      __m256 c0, c1, l0, l1, r0v, r1v, u0, u1, d0, d1;
+      Deinterleave8(mrow + 2 * x, c0, c1);
+      Deinterleave8(mrow + 2 * x - 2, l0, l1);
+      Deinterleave8(mrow + 2 * x + 2, r0v, r1v);
+      Deinterleave8(mup + 2 * x, u0, u1);
+      Deinterleave8(mdn + 2 * x, d0, d1);
+      const __m256 hfx = _mm256_mul_ps(half, FX), hfy = _mm256_mul_ps(half, FY);
+      P[0] = _mm256_add_ps(c0, _mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(r0v, l0), hfx), _mm256_mul_ps(_mm256_sub_ps(d0, u0), hfy)));
+      P[1] = _mm256_add_ps(c1, _mm256_add_ps(_mm256_mul_ps(_mm256_sub_ps(r1v, l1), hfx), _mm256_mul_ps(_mm256_sub_ps(d1, u1), hfy)));
+    } else {
     for (int c = 0; c < 2; ++c) {
       const float* b = mbase + c;
       P[c] = Lerp8(Lerp8(_mm256_i32gather_ps(b, i00, 4), _mm256_i32gather_ps(b, i01, 4), ax),
                    Lerp8(_mm256_i32gather_ps(b, i10, 4), _mm256_i32gather_ps(b, i11, 4), ax), ay);
+    }
     }
     const __m256 lo = _mm256_unpacklo_ps(P[0], P[1]), hi = _mm256_unpackhi_ps(P[0], P[1]);
     _mm256_storeu_ps(cm + 2 * x, _mm256_permute2f128_ps(lo, hi, 0x20));
@@ -1268,18 +1306,28 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
       if (ro.shift_projection) {
         // d = (G * g g^T + floor^2)^-1 G * (g r): the shift that explains the residual through
         // the neutral's gradients; the false ratio risked is |grad ln F_0| |d|.
-        cv::Mat bx, by;
-        cv::GaussianBlur(m.lk_gx.mul(lr), bx, {0, 0}, ro.residual_sigma_px);
-        cv::GaussianBlur(m.lk_gy.mul(lr), by, {0, 0}, ro.residual_sigma_px);
+        // (g_x r, g_y r) as one 2-channel image, one Gaussian.
+        cv::Mat& gr = m.lk_gr;
+        gr.create(roi.size(), CV_32FC2);
+        for (int y = 0; y < roi.height; ++y) {
+          const float *gx = m.lk_gx.ptr<float>(y), *gy = m.lk_gy.ptr<float>(y), *r = lr.ptr<float>(y);
+          float* o = gr.ptr<float>(y);
+          for (int x = 0; x < roi.width; ++x) {
+            o[2 * x] = gx[x] * r[x];
+            o[2 * x + 1] = gy[x] * r[x];
+          }
+        }
+        cv::GaussianBlur(gr, m.lk_grb, {0, 0}, ro.residual_sigma_px);
         const float inv = static_cast<float>(1.0 / ro.max_false_ratio);
         for (int y = 0; y < roi.height; ++y) {
-          const float *px = bx.ptr<float>(y), *py = by.ptr<float>(y);
+          const float* pb = m.lk_grb.ptr<float>(y);
           const float *ixx = m.lk_ixx.ptr<float>(y), *ixy = m.lk_ixy.ptr<float>(y), *iyy = m.lk_iyy.ptr<float>(y);
           const float* rk = m.risk.ptr<float>(y);
           const float* cb = m.conf_base.ptr<float>(y);
           float* c = m.conf.ptr<float>(y);
           for (int x = 0; x < roi.width; ++x) {
-            const float dx = ixx[x] * px[x] + ixy[x] * py[x], dy = ixy[x] * px[x] + iyy[x] * py[x];
+            const float bx = pb[2 * x], by = pb[2 * x + 1];
+            const float dx = ixx[x] * bx + ixy[x] * by, dy = ixy[x] * bx + iyy[x] * by;
             const float fr = rk[x] * std::sqrt(dx * dx + dy * dy);
             c[x] = cb[x] * std::clamp(2.0f - fr * inv, 0.0f, 1.0f);
           }
@@ -1304,29 +1352,37 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
       m.conf_base.copyTo(m.conf);
     }
     conf = m.conf;
+    // (And whether a pixel inside the mask and outside the discs lost trust, in the same pass.)
     const int W = roi.width, H = roi.height;
+    bool dropped = false;
+    std::vector<float> det_row(W);
     for (int y = 0; y < H; ++y) {
-      const cv::Vec2f* mp = map.ptr<cv::Vec2f>(y);
-      const cv::Vec2f* mu = map.ptr<cv::Vec2f>(std::max(y - 1, 0));
-      const cv::Vec2f* md = map.ptr<cv::Vec2f>(std::min(y + 1, H - 1));
+      const float* mp = map.ptr<float>(y);
+      const float* mu = map.ptr<float>(std::max(y - 1, 0));
+      const float* md = map.ptr<float>(std::min(y + 1, H - 1));
       const float sy = (y > 0 && y < H - 1) ? 0.5f : 1.0f;
-      float* c = conf.ptr<float>(y);
+      float* dr = det_row.data();
       for (int x = 0; x < W; ++x) {
-        if (c[x] <= 0) continue;
-        const int xl = std::max(x - 1, 0), xr = std::min(x + 1, W - 1);
+        const int xl = x > 0 ? x - 1 : 0, xr = x + 1 < W ? x + 1 : W - 1;
         const float sx = (xr - xl == 2) ? 0.5f : 1.0f;
-        const float jxx = (mp[xr][0] - mp[xl][0]) * sx, jyx = (mp[xr][1] - mp[xl][1]) * sx;
-        const float jxy = (md[x][0] - mu[x][0]) * sy, jyy = (md[x][1] - mu[x][1]) * sy;
-        const float det = jxx * jyy - jxy * jyx;
-        const int u = cvRound(mp[x][0]), v = cvRound(mp[x][1]);
-        const bool inview = u >= 0 && v >= 0 && u < m.size.width && v < m.size.height &&
-                            m.view_mask.at<uchar>(v, u) != 0;
-        if (!inview || det < 0.25f || det > 4.0f) c[x] = 0;
+        const float jxx = (mp[2 * xr] - mp[2 * xl]) * sx, jyx = (mp[2 * xr + 1] - mp[2 * xl + 1]) * sx;
+        const float jxy = (md[2 * x] - mu[2 * x]) * sy, jyy = (md[2 * x + 1] - mu[2 * x + 1]) * sy;
+        dr[x] = jxx * jyy - jxy * jyx;
+      }
+      float* c = conf.ptr<float>(y);
+      const uchar* mk = m.mask_roi.ptr<uchar>(y);
+      const uchar* ho = m.holes_roi.ptr<uchar>(y);
+      for (int x = 0; x < W; ++x) {
+        if (c[x] > 0) {
+          const int u = cvRound(mp[2 * x]), v = cvRound(mp[2 * x + 1]);
+          const bool inview = u >= 0 && v >= 0 && u < m.size.width && v < m.size.height &&
+                              m.view_mask.at<uchar>(v, u) != 0;
+          if (!inview || dr[x] < 0.25f || dr[x] > 4.0f) c[x] = 0;
+        }
+        dropped |= c[x] < 1.0f && mk[x] && !ho[x];
       }
     }
-    cv::Mat low = (conf < 1.0f) & m.mask_roi;
-    low.setTo(0, m.holes_roi);
-    *any_dropped = cv::countNonZero(low) > 0;
+    *any_dropped = dropped;
   } else {
     conf = m.conf_base;
   }
