@@ -383,6 +383,7 @@ struct RatioExtractor::Impl {
   cv::Mat texture_w;     // CV_32F flow weights at flow scale: texture strength inside the mask
   cv::Mat energy0;       // CV_32F local high-pass energy of the neutral at flow scale
   cv::Mat h0;            // CV_32F highpass0 in ln units
+  cv::Mat irls_small, irls_small_blurred;  // CV_32FC3 work buffers of the IRLS at half flow scale
   double texture_prior = 0;
   int flow_scale = 1;
   double radius_px = 4;
@@ -766,7 +767,18 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_luma) {
         pk[3 * x + 2] = rr[2 * x + 1] * w;
       }
     }
-    cv::GaussianBlur(packed, blurred, {0, 0}, sg);
+    if (sg >= 2) {
+      // The Gaussian (sigma_px / scale >= 2 px) at half the flow's resolution: the 2 x 2 mean
+      // first (1/3 px^2 per axis taken off the Gaussian's variance for it and the upsampling),
+      // the sums upsampled bilinearly, the quotient at flow scale. About an eighth of the
+      // filter's work; face sweep and fixtures unchanged to +-0.003 (docs/details.md "Speed").
+      cv::Mat& small = m.irls_small;
+      cv::resize(packed, small, cv::Size((cols + 1) / 2, (rows + 1) / 2), 0, 0, cv::INTER_AREA);
+      cv::GaussianBlur(small, m.irls_small_blurred, {0, 0}, std::sqrt(sg * sg - 1.0 / 3.0) / 2);
+      cv::resize(m.irls_small_blurred, blurred, packed.size(), 0, 0, cv::INTER_LINEAR);
+    } else {
+      cv::GaussianBlur(packed, blurred, {0, 0}, sg);
+    }
     for (int y = 0; y < rows; ++y) {
       const float* b = blurred.ptr<float>(y);
       float* ff = sf.ptr<float>(y);
