@@ -361,6 +361,7 @@ struct RatioExtractor::Impl {
   cv::Rect roi;          // bounding box of the mask (full-image px)
   MarkerSet neutral_markers;
   cv::Mat view_mask;     // CV_8U, 255 inside the front view (full image if none given)
+  bool view_full = true; // view_mask is 255 everywhere
   cv::Mat neutral;       // CV_32FC3 levels, markers filled (inside roi)
   cv::Mat neutral_luma;  // CV_32F
   cv::Mat mask;          // CV_8U face & not dark, full image
@@ -438,6 +439,33 @@ std::vector<cv::Point2d> Values(const MarkerSet& m) {
 
 cv::Mat Shrink(const cv::Mat& img, int scale) {
   if (scale == 1) return img;
+  if (scale == 2 && img.cols % 2 == 0 && img.rows % 2 == 0 && (img.depth() == CV_32F || img.depth() == CV_8U)) {
+    // An exact halving as cv::resize INTER_AREA does it (the mean of 2 x 2 pixels; 8-bit
+    // rounded as (a + b + c + d + 2) >> 2), in a plain loop: the same values (float sums up
+    // to their order) in a third of the time.
+    const int cn = img.channels(), w = img.cols / 2, h = img.rows / 2;
+    cv::Mat out(h, w, img.type());
+    for (int y = 0; y < h; ++y) {
+      if (img.depth() == CV_32F) {
+        const float *a = img.ptr<float>(2 * y), *b = img.ptr<float>(2 * y + 1);
+        float* o = out.ptr<float>(y);
+        for (int x = 0; x < w; ++x)
+          for (int c = 0; c < cn; ++c) {
+            const int i = 2 * x * cn + c;
+            o[x * cn + c] = ((a[i] + a[i + cn]) + (b[i] + b[i + cn])) * 0.25f;
+          }
+      } else {
+        const uchar *a = img.ptr<uchar>(2 * y), *b = img.ptr<uchar>(2 * y + 1);
+        uchar* o = out.ptr<uchar>(y);
+        for (int x = 0; x < w; ++x)
+          for (int c = 0; c < cn; ++c) {
+            const int i = 2 * x * cn + c;
+            o[x * cn + c] = static_cast<uchar>((a[i] + a[i + cn] + b[i] + b[i + cn] + 2) >> 2);
+          }
+      }
+    }
+    return out;
+  }
   cv::Mat out;
   cv::resize(img, out, cv::Size((img.cols + scale - 1) / scale, (img.rows + scale - 1) / scale), 0, 0,
              cv::INTER_AREA);
@@ -514,6 +542,7 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   m.neutral_markers = neutral_markers;
   m.view_mask = view_mask.empty() ? cv::Mat(m.size, CV_8U, cv::Scalar(255)) : view_mask.clone();
   Require(m.view_mask.size() == m.size, context, "view mask size differs from the frame size");
+  m.view_full = cv::countNonZero(m.view_mask) == static_cast<int>(m.view_mask.total());
   const std::vector<cv::Point2d> pts = Values(neutral_markers);
   Require(pts.size() >= 3, context,
           "the neutral frame has " + std::to_string(pts.size()) + " front-view markers; need >= 3");
@@ -1374,13 +1403,20 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
       const float* md = map.ptr<float>(std::min(y + 1, H - 1));
       const float sy = (y > 0 && y < H - 1) ? 0.5f : 1.0f;
       float* dr = det_row.data();
-      for (int x = 0; x < W; ++x) {
+      auto det_at = [&](int x) {
         const int xl = x > 0 ? x - 1 : 0, xr = x + 1 < W ? x + 1 : W - 1;
         const float sx = (xr - xl == 2) ? 0.5f : 1.0f;
         const float jxx = (mp[2 * xr] - mp[2 * xl]) * sx, jyx = (mp[2 * xr + 1] - mp[2 * xl + 1]) * sx;
         const float jxy = (md[2 * x] - mu[2 * x]) * sy, jyy = (md[2 * x + 1] - mu[2 * x + 1]) * sy;
+        return jxx * jyy - jxy * jyx;
+      };
+      dr[0] = det_at(0);
+      for (int x = 1; x + 1 < W; ++x) {  // (the interior without tests: vectorised)
+        const float jxx = (mp[2 * x + 2] - mp[2 * x - 2]) * 0.5f, jyx = (mp[2 * x + 3] - mp[2 * x - 1]) * 0.5f;
+        const float jxy = (md[2 * x] - mu[2 * x]) * sy, jyy = (md[2 * x + 1] - mu[2 * x + 1]) * sy;
         dr[x] = jxx * jyy - jxy * jyx;
       }
+      dr[W - 1] = det_at(W - 1);
       float* c = conf.ptr<float>(y);
       const uchar* mk = m.mask_roi.ptr<uchar>(y);
       const uchar* ho = m.holes_roi.ptr<uchar>(y);
@@ -1388,7 +1424,7 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
         if (c[x] > 0) {
           const int u = cvRound(mp[2 * x]), v = cvRound(mp[2 * x + 1]);
           const bool inview = u >= 0 && v >= 0 && u < m.size.width && v < m.size.height &&
-                              m.view_mask.at<uchar>(v, u) != 0;
+                              (m.view_full || m.view_mask.at<uchar>(v, u) != 0);
           if (!inview || dr[x] < 0.25f || dr[x] > 4.0f) c[x] = 0;
         }
         dropped |= c[x] < 1.0f && mk[x] && !ho[x];
