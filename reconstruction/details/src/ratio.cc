@@ -395,6 +395,9 @@ struct RatioExtractor::Impl {
   cv::Mat frame_f, map, warped, warped8, dev, dev_s, conf, flow_small, composed, log_ratio;
   cv::Mat frame_src;  // with the flow: the frame as resampled, CV_8UC4 (8-bit BGR frames) or CV_32FC4 levels
   cv::Mat warped_luma;  // CV_32F with the flow: the RBF-warped frame's luminance (roi)
+  bool luma_kept = false;  // Ratio left max(luminance, 1) of the warped frame in log_ratio
+  int mask_count = 0;      // non-zero pixels of mask_roi
+  int trusted_count = -1;  // this frame's mask pixels with confidence >= 0.5 (-1: not counted)
 };
 
 namespace {
@@ -596,6 +599,7 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
   cv::Mat bright = m.neutral_luma >= options.ratio.dark_level;
   cv::bitwise_and(m.mask, bright, m.mask);
   m.mask_roi = m.mask(m.roi).clone();
+  m.mask_count = cv::countNonZero(m.mask_roi);
   {
     // Guarded denominators (see Process).
     // The luminance exactly as Process computes the frame's, so equal pixels divide to 1.
@@ -1289,23 +1293,32 @@ void Ratio(RatioExtractor::Impl& m, bool direct8) {
 #endif
     }
   }
+  // The measured confidence's log ratio starts from the same luminance: kept on the way
+  // (m.log_ratio, max(L, 1)), so Confidence does not read the warped frame again.
+  const RefineOptions& ro = m.options.refine;
+  m.luma_kept = !direct8 && ro.confidence && ro.measured_uncertainty;
+  if (m.luma_kept) m.log_ratio.create(roi.size(), CV_32F);
   for (int y = 0; y < roi.height && !direct8; ++y) {
     const float* w = warped.ptr<float>(y);
     const float* d = m.den_roi.ptr<float>(y);
     float* o = dev.ptr<float>(y);
+    float* lk = m.luma_kept ? m.log_ratio.ptr<float>(y) : nullptr;
     int x = 0;
 #if defined(__SSE2__)
     // One pixel's four quotients (B, G, R, luminance) in one vector division.
     const __m128 vg = _mm_set1_ps(g), vone = _mm_set1_ps(1.0f), vhi = _mm_set1_ps(hi);
     for (; x < roi.width; ++x) {
       const float b = w[3 * x], gr = w[3 * x + 1], r = w[3 * x + 2];
-      const __m128 num = _mm_add_ps(_mm_set_ps(LumaOf(b, gr, r), r, gr, b), vg);
+      const float l = LumaOf(b, gr, r);
+      if (lk) lk[x] = std::max(l, 1.0f);
+      const __m128 num = _mm_add_ps(_mm_set_ps(l, r, gr, b), vg);
       _mm_storeu_ps(o + 4 * x, _mm_min_ps(_mm_sub_ps(_mm_div_ps(num, _mm_loadu_ps(d + 4 * x)), vone), vhi));
     }
 #endif
     for (; x < roi.width; ++x) {
       const float b = w[3 * x], gr = w[3 * x + 1], r = w[3 * x + 2];
       const float l = LumaOf(b, gr, r);
+      if (lk) lk[x] = std::max(l, 1.0f);
       o[4 * x] = std::min((b + g) / d[4 * x] - 1.0f, hi);
       o[4 * x + 1] = std::min((gr + g) / d[4 * x + 1] - 1.0f, hi);
       o[4 * x + 2] = std::min((r + g) / d[4 * x + 2] - 1.0f, hi);
@@ -1332,11 +1345,13 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
       // then |grad ln F_0| |d|: high only on an edge whose neighbourhood shows a residual, so
       // well registered features are kept (a wrinkle on bare skin has no edge to blame).
       cv::Mat& lr = m.log_ratio;
-      lr.create(roi.size(), CV_32F);
-      for (int y = 0; y < roi.height; ++y) {
-        const float* w = warped.ptr<float>(y);
-        float* o = lr.ptr<float>(y);
-        for (int x = 0; x < roi.width; ++x) o[x] = std::max(LumaOf(w[3 * x], w[3 * x + 1], w[3 * x + 2]), 1.0f);
+      if (!m.luma_kept) {
+        lr.create(roi.size(), CV_32F);
+        for (int y = 0; y < roi.height; ++y) {
+          const float* w = warped.ptr<float>(y);
+          float* o = lr.ptr<float>(y);
+          for (int x = 0; x < roi.width; ++x) o[x] = std::max(LumaOf(w[3 * x], w[3 * x + 1], w[3 * x + 2]), 1.0f);
+        }
       }
       cv::log(lr, lr);
       lr -= m.log_luma0;
@@ -1396,6 +1411,7 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
     // (And whether a pixel inside the mask and outside the discs lost trust, in the same pass.)
     const int W = roi.width, H = roi.height;
     bool dropped = false;
+    int trusted = 0;  // (mask pixels with confidence >= 0.5, for Summarise)
     std::vector<float> det_row(W);
     for (int y = 0; y < H; ++y) {
       const float* mp = map.ptr<float>(y);
@@ -1428,9 +1444,11 @@ cv::Mat Confidence(RatioExtractor::Impl& m, bool* any_dropped) {
           if (!inview || dr[x] < 0.25f || dr[x] > 4.0f) c[x] = 0;
         }
         dropped |= c[x] < 1.0f && mk[x] && !ho[x];
+        trusted += c[x] >= 0.5f && mk[x];
       }
     }
     *any_dropped = dropped;
+    m.trusted_count = trusted;
   } else {
     conf = m.conf_base;
   }
@@ -1554,10 +1572,9 @@ void Summarise(const RatioExtractor::Impl& m, const cv::Mat& conf, unsigned keep
     out.confidence = cv::Mat::zeros(m.size, CV_32F);
     conf.copyTo(out.confidence(roi));
   }
-  const int in_mask = cv::countNonZero(m.mask_roi);
-  out.dropped_fraction = in_mask > 0 ? 1.0 - cv::countNonZero((conf >= 0.5f) & m.mask_roi) /
-                                                   static_cast<double>(in_mask)
-                                     : 0.0;
+  const int in_mask = m.mask_count;
+  const int trusted = m.trusted_count >= 0 ? m.trusted_count : cv::countNonZero((conf >= 0.5f) & m.mask_roi);
+  out.dropped_fraction = in_mask > 0 ? 1.0 - trusted / static_cast<double>(in_mask) : 0.0;
   out.roi = roi;
   if (keep & kKeepWarp) {
     out.warp_map = m.map.clone();
@@ -1604,6 +1621,7 @@ FrameDetails RatioExtractor::Process(const cv::Mat& frame_bgr, const MarkerSet& 
   Ratio(m, direct8);
   lap(out.stage_ms.ratio);
   bool any_dropped = false;
+  m.trusted_count = -1;
   const cv::Mat conf = Confidence(m, &any_dropped);
   lap(out.stage_ms.confidence);
   const cv::Mat* final_dev = Fill(m, conf, any_dropped);
