@@ -42,7 +42,7 @@ TEST(TrackerSettings, SessionJsonKeysAreTheContractsAndRoundTrip) {
       "reacquire_rig_px", "consistency_tol_px", "max_lost_fraction", "sudden_fraction",
       "sudden_min_tracks", "entering_depth_tol_mm", "review_surface_tol_mm",
       "review_trajectory_tol_mm", "review_offset_tol_mm",
-      "review_three_view_tol_px"};
+      "review_three_view_tol_px", "path_review_tol_px", "path_review_neighbours"};
   const TrackerOptions defaults;
   EXPECT_EQ(Keys(TrackerOptionsToJson(defaults)), contract);
 

@@ -386,6 +386,7 @@ RunFigures TrackAndScore(const std::string& name, const sim::FaceTake& take,
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_SURFACE_TOL_MM")) opt.review_surface_tol_mm = std::atof(t);
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_OFFSET_TOL_MM")) opt.review_offset_tol_mm = std::atof(t);
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX")) opt.review_three_view_tol_px = std::atof(t);
+  if (const char* t = std::getenv("MIRRORCAP_SWEEP_PATH_TOL_PX")) opt.path_review_tol_px = std::atof(t);
   ImagesSource src(images, take.rig.rig.image_size);
   Tracks2D tracks;
   const TrackRunSummary sum = RunAutomaticPass(src, take.rig.layout, &take.rig.rig, opt, 0, 0,
@@ -521,11 +522,12 @@ double Worst(const std::vector<RunFigures>& runs, Fn fn, bool higher_is_worse = 
 
 // Today's worst figures of the default sweep (with the take's 3D review and the first-frames
 // flow; docs/tracking.md), with a margin: bounds that the figures must not get worse than.
-// Worst rig as rendered: recall 84.2 %, 38 wrong trusted rows, 10 far 3D points; with the
-// reduced-chroma detector on 4:2:0 frames, H.264 copies 212 wrong trusted rows, MJPEG copies 107.
+// Worst rig as rendered: recall 84.2 %, 35 wrong trusted rows, 10 far 3D points; with the
+// reduced-chroma detector on 4:2:0 frames and the path review, H.264 copies 176 wrong trusted
+// rows, MJPEG copies 77.
 constexpr double kRecallBound = 0.81;
-constexpr double kWrongBound = 45, kFarBound = 14;
-constexpr double kH264WrongBound = 240, kMjpegWrongBound = 120;
+constexpr double kWrongBound = 42, kFarBound = 14;
+constexpr double kH264WrongBound = 200, kMjpegWrongBound = 90;
 
 // What the sweep holds on its worst rig today (20 rigs, 14 frames, seed 15; the figures in
 // docs/tracking.md). The goals already met are asserted as goals; the others at today's worst
@@ -558,7 +560,7 @@ TEST(RigSweep, WorstRig) {
                         "MIRRORCAP_SWEEP_SUPERSAMPLE", "MIRRORCAP_SWEEP_REVIEW",
                         "MIRRORCAP_SWEEP_ONLY", "MIRRORCAP_SWEEP_LOSSY",
                         "MIRRORCAP_SWEEP_SURFACE_TOL_MM", "MIRRORCAP_SWEEP_OFFSET_TOL_MM",
-                        "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX"})
+                        "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX", "MIRRORCAP_SWEEP_PATH_TOL_PX"})
     if (std::getenv(v)) GTEST_SKIP() << v << " set: the bounds are the default sweep's";
   EXPECT_GE(Worst(s.lossless, recall, false), kRecallBound);
   EXPECT_LE(Worst(s.lossless, wrong), kWrongBound);

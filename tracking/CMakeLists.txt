@@ -9,6 +9,7 @@ add_library(mirrorcap_tracking
   src/association.cc
   src/surface_prior.cc
   src/take_review.cc
+  src/path_review.cc
   src/tracker.cc
   src/tracker_settings.cc
   src/corrections.cc

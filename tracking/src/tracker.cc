@@ -9,6 +9,7 @@
 
 #include "assignment.h"
 #include "surface_prior.h"
+#include "path_review.h"
 #include "take_review.h"
 #include "mirrorcap/common/errors.h"
 
@@ -1291,12 +1292,16 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
                                  Tracks2D* tracks, const TrackProgressFn& progress) {
   TrackRunSummary sum =
       RunPassUnreviewed(source, layout, rig, options, neutral, from, to, tracks, progress);
-  if (!rig || sum.termination == TrackRunSummary::Termination::kCancelled || sum.frames == 0)
-    return sum;
-  // No pairing stays trusted on its own two-view residual (take_review.h).
-  const internal::TakeReviewReport review =
-      internal::ReviewTakeIn3D(*rig, options, sum.first_frame, sum.last_frame, tracks);
-  if (review.flagged_rows > 0) {
+  if (sum.termination == TrackRunSummary::Termination::kCancelled || sum.frames == 0) return sum;
+  // No pairing stays trusted on its own two-view residual (take_review.h), no row that leaves
+  // its path alone (path_review.h).
+  int flagged = 0;
+  if (rig)
+    flagged += internal::ReviewTakeIn3D(*rig, options, sum.first_frame, sum.last_frame, tracks)
+                   .flagged_rows;
+  flagged +=
+      internal::ReviewTakePaths(options, sum.first_frame, sum.last_frame, tracks).flagged_rows;
+  if (flagged > 0) {
     sum.counts.clear();
     sum.flagged.clear();
     for (const Observation& o : tracks->All()) {
@@ -1374,13 +1379,18 @@ TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig
                         Tracks2D* tracks, const TrackProgressFn& progress) {
   TrackRunSummary sum = RetrackUnreviewed(source, layout, rig, options, frame, direction, limit,
                                           which, tracks, progress);
-  if (!rig || sum.termination == TrackRunSummary::Termination::kCancelled || sum.frames == 0)
-    return sum;
-  // The re-tracked rows get the automatic pass's review (take_review.h), with the whole take
-  // as context, so that a re-track does not trust what the pass flagged.
-  const internal::TakeReviewReport review = internal::ReviewTakeIn3D(
-      *rig, options, 0, tracks->FrameCount() - 1, tracks, sum.first_frame, sum.last_frame, which);
-  if (review.flagged_rows > 0) {
+  if (sum.termination == TrackRunSummary::Termination::kCancelled || sum.frames == 0) return sum;
+  // The re-tracked rows get the automatic pass's reviews (take_review.h, path_review.h), with
+  // the whole take as context, so that a re-track does not trust what the pass flagged.
+  int flagged = 0;
+  if (rig)
+    flagged += internal::ReviewTakeIn3D(*rig, options, 0, tracks->FrameCount() - 1, tracks,
+                                        sum.first_frame, sum.last_frame, which)
+                   .flagged_rows;
+  flagged += internal::ReviewTakePaths(options, 0, tracks->FrameCount() - 1, tracks,
+                                       sum.first_frame, sum.last_frame, which)
+                 .flagged_rows;
+  if (flagged > 0) {
     sum.counts.clear();
     sum.flagged.clear();
     for (int f = sum.first_frame; f <= sum.last_frame; ++f)

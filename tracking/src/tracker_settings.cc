@@ -132,6 +132,13 @@ const OptionTable<TrackerOptions>& TrackerSettings() {
     t.Number("review_three_view_tol_px",
              [](auto& o) -> auto& { return o.review_three_view_tol_px; }, "px", R::Positive(),
              "rig: three views vouch for each other within this reprojection error");
+    t.Number("path_review_tol_px", [](auto& o) -> auto& { return o.path_review_tol_px; }, "px",
+             R::AtLeast(0),
+             "a row bending its path by more than its neighbours' bend plus this is flagged;"
+             " 0: no review");
+    t.Integer("path_review_neighbours",
+              [](auto& o) -> auto& { return o.path_review_neighbours; }, "", R::AtLeast(1),
+              "neighbouring tracks whose median bend the path review subtracts");
     return t;
   }();
   return table;

@@ -81,6 +81,11 @@ struct TrackerOptions {
   // rig: three views vouch for each other when their point reprojects within this in each,
   // px (a pair absorbs a row's slide along its epipolar curve in the depth; three cannot).
   double review_three_view_tol_px = 1.0;
+  // After the pass, with or without a rig (src/path_review.h): a trusted row whose path bends
+  // at its frame by more than this beyond the median bend of its path_review_neighbours nearest
+  // tracks in that view is flagged ambiguous, px (0: no review).
+  double path_review_tol_px = 1.5;
+  int path_review_neighbours = 6;
 
   bool Check(std::string* why) const;
 };
