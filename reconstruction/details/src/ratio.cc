@@ -440,8 +440,79 @@ std::vector<cv::Point2d> Values(const MarkerSet& m) {
   return v;
 }
 
+// cv::resize INTER_AREA's general case (a scale that is not an integer, as halving an odd size
+// is), with OpenCV's own weight tables and order of sums, so the values are the same; faster
+// where the columns are an exact halving (the usual case: only the roi's height is odd).
+struct AreaTap {
+  int d, s;
+  float a;
+};
+std::vector<AreaTap> AreaTabs(int ssize, int dsize) {
+  std::vector<AreaTap> tab;
+  const double scale = 1.0 / (static_cast<double>(dsize) / ssize);
+  for (int dx = 0; dx < dsize; ++dx) {
+    const double fsx1 = dx * scale, fsx2 = fsx1 + scale;
+    const double cell = std::min(scale, ssize - fsx1);
+    int sx1 = cvCeil(fsx1), sx2 = cvFloor(fsx2);
+    sx2 = std::min(sx2, ssize - 1);
+    sx1 = std::min(sx1, sx2);
+    if (sx1 - fsx1 > 1e-3) tab.push_back({dx, sx1 - 1, static_cast<float>((sx1 - fsx1) / cell)});
+    for (int sx = sx1; sx < sx2; ++sx) tab.push_back({dx, sx, static_cast<float>(1.0 / cell)});
+    if (fsx2 - sx2 > 1e-3) tab.push_back({dx, sx2, static_cast<float>(std::min(std::min(fsx2 - sx2, 1.), cell) / cell)});
+  }
+  return tab;
+}
+
+template <typename T, int cn>
+void AreaResizeT(const cv::Mat& src, cv::Mat& dst) {
+  const int dw = dst.cols * cn;
+  const bool pairs = src.cols == 2 * dst.cols;  // each output column the mean of two (0.5 each)
+  const std::vector<AreaTap> xt = pairs ? std::vector<AreaTap>{} : AreaTabs(src.cols, dst.cols);
+  const std::vector<AreaTap> yt = AreaTabs(src.rows, dst.rows);
+  std::vector<float> buf(dw), sum(dw);
+  int prev = yt.empty() ? 0 : yt[0].d;
+  for (const AreaTap& ty : yt) {
+    const T* S = src.ptr<T>(ty.s);
+    if (pairs) {
+      float* bp = buf.data();
+      for (int x = 0; x < dst.cols; ++x)
+        for (int c = 0; c < cn; ++c)
+          bp[x * cn + c] = static_cast<float>(S[2 * x * cn + c]) * 0.5f + static_cast<float>(S[(2 * x + 1) * cn + c]) * 0.5f;
+    } else {
+      std::fill(buf.begin(), buf.end(), 0.0f);
+      for (const AreaTap& tx : xt)
+        for (int c = 0; c < cn; ++c) buf[tx.d * cn + c] += S[tx.s * cn + c] * tx.a;
+    }
+    const float beta = ty.a;
+    if (ty.d != prev) {
+      T* D = dst.ptr<T>(prev);
+      for (int k = 0; k < dw; ++k) {
+        D[k] = cv::saturate_cast<T>(sum[k]);
+        sum[k] = beta * buf[k];
+      }
+      prev = ty.d;
+    } else {
+      for (int k = 0; k < dw; ++k) sum[k] += beta * buf[k];
+    }
+  }
+  T* D = dst.ptr<T>(prev);
+  for (int k = 0; k < dw; ++k) D[k] = cv::saturate_cast<T>(sum[k]);
+}
+
 cv::Mat Shrink(const cv::Mat& img, int scale) {
   if (scale == 1) return img;
+  if (scale == 2 && img.cols % 2 == 0 && img.rows % 2 == 1 && img.rows > 1 && img.channels() <= 4 &&
+      (img.depth() == CV_32F || img.depth() == CV_8U)) {
+    cv::Mat out(cv::Size(img.cols / 2, (img.rows + 1) / 2), img.type());
+    const bool f = img.depth() == CV_32F;
+    switch (img.channels()) {
+      case 1: f ? AreaResizeT<float, 1>(img, out) : AreaResizeT<uchar, 1>(img, out); break;
+      case 2: f ? AreaResizeT<float, 2>(img, out) : AreaResizeT<uchar, 2>(img, out); break;
+      case 3: f ? AreaResizeT<float, 3>(img, out) : AreaResizeT<uchar, 3>(img, out); break;
+      default: f ? AreaResizeT<float, 4>(img, out) : AreaResizeT<uchar, 4>(img, out); break;
+    }
+    return out;
+  }
   if (scale == 2 && img.cols % 2 == 0 && img.rows % 2 == 0 && (img.depth() == CV_32F || img.depth() == CV_8U)) {
     // An exact halving as cv::resize INTER_AREA does it (the mean of 2 x 2 pixels; 8-bit
     // rounded as (a + b + c + d + 2) >> 2), in a plain loop: the same values (float sums up
@@ -455,7 +526,8 @@ cv::Mat Shrink(const cv::Mat& img, int scale) {
         for (int x = 0; x < w; ++x)
           for (int c = 0; c < cn; ++c) {
             const int i = 2 * x * cn + c;
-            o[x * cn + c] = ((a[i] + a[i + cn]) + (b[i] + b[i + cn])) * 0.25f;
+            // (OpenCV's order: pairs of pairs where it vectorises, 1 and 4 channels, else in turn)
+            o[x * cn + c] = (cn == 3 ? ((a[i] + a[i + cn]) + b[i]) + b[i + cn] : (a[i] + a[i + cn]) + (b[i] + b[i + cn])) * 0.25f;
           }
       } else {
         const uchar *a = img.ptr<uchar>(2 * y), *b = img.ptr<uchar>(2 * y + 1);
@@ -806,7 +878,7 @@ double SmoothResidualFlow(RatioExtractor::Impl& m, const cv::Mat& warped_luma) {
       // the sums upsampled bilinearly, the quotient at flow scale. About an eighth of the
       // filter's work; face sweep and fixtures unchanged to +-0.003 (docs/details.md "Speed").
       cv::Mat& small = m.irls_small;
-      cv::resize(packed, small, cv::Size((cols + 1) / 2, (rows + 1) / 2), 0, 0, cv::INTER_AREA);
+      small = Shrink(packed, 2);  // (= cv::resize INTER_AREA to ((cols + 1) / 2, (rows + 1) / 2))
       cv::GaussianBlur(small, m.irls_small_blurred, {0, 0}, std::sqrt(sg * sg - 1.0 / 3.0) / 2);
       cv::resize(m.irls_small_blurred, blurred, packed.size(), 0, 0, cv::INTER_LINEAR);
     } else {
