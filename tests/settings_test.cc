@@ -35,6 +35,7 @@ TEST(TrackerSettings, SessionJsonKeysAreTheContractsAndRoundTrip) {
       "detector.color", "detector.min_area_px", "detector.max_area_px", "detector.min_roundness",
       "detector.min_fill", "detector.scan_step_px", "detector.border_margin_px",
       "detector.trusted_roundness", "detector.centroid", "detector.max_background_scatter",
+      "detector.min_marker_contrast",
       "association.epipolar_tol_px", "association.near_mm", "association.far_mm",
       "association.ambiguity_margin_px", "association.surface_tol_mm", "gate_px",
       "gate_speed_factor", "max_gate_px", "jump_px", "ambiguity_margin_px",

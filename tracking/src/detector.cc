@@ -142,6 +142,12 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
     }
     if (axes.size() >= 3) {
       axis_ = MedianVec(axes);
+      // The take's contrast is known now: the first frame is looked at again with the gate.
+      if (options_.min_marker_contrast > 0) {
+        axis2_ = std::max(1.0, axis_.dot(axis_));
+        hsv_gate_ = true;
+        for (size_t v = 0; v < nv; ++v) out[v] = DetectViewHsv(frame, static_cast<int>(v), nullptr);
+      }
     } else {
       // Too few dots pass the gate: the range's own colour against the views' median colour.
       std::vector<cv::Vec3d> px;
@@ -584,6 +590,12 @@ void MarkerDetector::DetectInWindow(const cv::Mat& frame, int view, const cv::Re
       axis = mc - mr;
     }
     const double axis2 = axis.dot(axis);
+    if (!back && hsv_gate_ && ring_n >= 6) {
+      // The HSV gate passes pieces of skin, lips and shading whose hue falls in the range; a
+      // dot stands out from its own ring by a good part of the take's marker contrast.
+      const double blob_along = axis.dot(axis_) / axis2_;
+      if (blob_along < options_.min_marker_contrast) continue;
+    }
     if (back && blob_gate_) {
       // A blob of the contrast score is a dot only if its own colour offset points along the
       // take's axis and holds a good part of it: skin texture, shading edges and compression

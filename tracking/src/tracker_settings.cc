@@ -57,6 +57,9 @@ const OptionTable<DetectorOptions>& DetectorSettings() {
     t.Number("max_background_scatter", [](auto& o) -> auto& { return o.max_background_scatter; },
              "", R::Positive(),
              "skin scatter (RMS / dot contrast) above which the intensity centroid is used");
+    t.Number("min_marker_contrast", [](auto& o) -> auto& { return o.min_marker_contrast; }, "",
+             R::Between(0, 1),
+             "a blob must stand out from its ring by this share of the take's marker contrast");
     return t;
   }();
   return table;

@@ -54,6 +54,10 @@ struct DetectorOptions {
                                         // more than this (RMS, in units of the dot's colour
                                         // contrast) the dot gets the intensity centroid instead,
                                         // unitless (0.1 was best on three simulated rigs)
+  double min_marker_contrast = 0.25;  // a blob of the colour gate whose colour stands out from
+                                      // its ring by less than this share of the take's marker
+                                      // contrast (learned from the first frame's dots) is no
+                                      // dot: ruddy skin, lips, shading; unitless (0: off)
 
   bool Check(std::string* why) const;
 };
@@ -139,6 +143,7 @@ class MarkerDetector {
   // Reduced-chroma path, settled on the first frame with dots.
   bool settled_ = false;
   bool reduced_ = false;
+  bool hsv_gate_ = false;     // HSV path: min_marker_contrast applies (axis_ learned)
   bool blob_gate_ = true;     // reduced path: blobs off the take's axis are no dots (off while
                               // the first frame's decision counts)
   cv::Vec3d axis_{0, 0, 0};   // the take's marker-minus-skin colour, 8-bit BGR units
