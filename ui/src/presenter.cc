@@ -729,6 +729,11 @@ void SessionPresenter::OnRetrackDone() {
       message = QStringLiteral("re-track not applied: %1").arg(QString::fromStdString(e.what()));
       Q_EMIT errorOccurred(message);
     }
+  } else if (!retracked_frames_.empty()) {
+    // The marks show what this run changed: nothing (a previous run's marks would mislead).
+    retracked_frames_.clear();
+    retracked_by_marker_.clear();
+    Q_EMIT tracksChanged();
   }
   Q_EMIT statusMessage(message);
   Q_EMIT retrackFinished(message);
