@@ -387,6 +387,7 @@ RunFigures TrackAndScore(const std::string& name, const sim::FaceTake& take,
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_OFFSET_TOL_MM")) opt.review_offset_tol_mm = std::atof(t);
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX")) opt.review_three_view_tol_px = std::atof(t);
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_PATH_TOL_PX")) opt.path_review_tol_px = std::atof(t);
+  if (const char* t = std::getenv("MIRRORCAP_SWEEP_MIN_CONTRAST")) opt.detector.min_marker_contrast = std::atof(t);
   ImagesSource src(images, take.rig.rig.image_size);
   Tracks2D tracks;
   const TrackRunSummary sum = RunAutomaticPass(src, take.rig.layout, &take.rig.rig, opt, 0, 0,
@@ -560,7 +561,8 @@ TEST(RigSweep, WorstRig) {
                         "MIRRORCAP_SWEEP_SUPERSAMPLE", "MIRRORCAP_SWEEP_REVIEW",
                         "MIRRORCAP_SWEEP_ONLY", "MIRRORCAP_SWEEP_LOSSY",
                         "MIRRORCAP_SWEEP_SURFACE_TOL_MM", "MIRRORCAP_SWEEP_OFFSET_TOL_MM",
-                        "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX", "MIRRORCAP_SWEEP_PATH_TOL_PX"})
+                        "MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX", "MIRRORCAP_SWEEP_PATH_TOL_PX",
+                        "MIRRORCAP_SWEEP_MIN_CONTRAST"})
     if (std::getenv(v)) GTEST_SKIP() << v << " set: the bounds are the default sweep's";
   EXPECT_GE(Worst(s.lossless, recall, false), kRecallBound);
   EXPECT_LE(Worst(s.lossless, wrong), kWrongBound);
