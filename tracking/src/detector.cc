@@ -132,8 +132,8 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
       out[v] = DetectViewReduced(frame, static_cast<int>(v), nullptr, &view_contrast_[v]);
   } else {
     // First frame: the HSV gate's dots give the take's marker-minus-skin axis and dot size;
-    // the contrast score then looks again. If the gate holds clearly fewer of the dots the
-    // score finds (a lossy copy: small dots washed out), the score stays in use.
+    // the contrast score then looks again. If the chroma around the dots has no fine detail
+    // left (a decoded 4:2:0 file: small dots washed out), the score stays in use.
     std::vector<cv::Vec3d> axes;
     std::vector<double> majors;
     for (size_t v = 0; v < nv; ++v) {
@@ -174,19 +174,13 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
     }
     // The decision counts every blob the score finds (the blob gate below needs the axis).
     blob_gate_ = false;
-    size_t n_hsv = 0, n_score = 0, n_both = 0;
+    size_t n_hsv = 0, n_score = 0;
     std::vector<std::vector<Detection>> scored(nv);
     std::vector<cv::Vec3d> score_axes;
     for (size_t v = 0; v < nv; ++v) {
       scored[v] = DetectViewReduced(frame, static_cast<int>(v), &score_axes, &view_contrast_[v]);
       n_hsv += out[v].size();
       n_score += scored[v].size();
-      for (const Detection& d : scored[v])
-        for (const Detection& e : out[v])
-          if (std::hypot(d.u_px - e.u_px, d.v_px - e.v_px) < 1.5) {
-            ++n_both;
-            break;
-          }
     }
     {
       std::vector<cv::Point2d> centres;
@@ -198,9 +192,9 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
     }
     if (n_hsv + n_score >= 3) {
       settled_ = true;
-      // Both must say so: the chroma carries no fine detail (a decoded 4:2:0 file: the sweep's
-      // H.264 and MJPEG copies 0.40-0.45, its lossless takes 0.58-0.72), and the gate misses
-      // the dots (on lossless red takes the score also finds lips and ruddy skin).
+      // The chroma alone decides (a decoded 4:2:0 file: the sweep's H.264 and MJPEG copies
+      // 0.40-0.45, its lossless takes 0.58-0.72); whether the gate misses dots does not (on
+      // lossless red takes the score also finds lips and ruddy skin).
       reduced_ = chroma_fine_share_ < kSubsampledFineShare && n_score >= 3;
       if (reduced_) {
         // The washed-out dots' own colour is the axis the score should look along.
@@ -217,9 +211,9 @@ std::vector<std::vector<Detection>> MarkerDetector::Detect(const cv::Mat& frame)
     blob_gate_ = true;
     if (std::getenv("MIRRORCAP_DETECT_DIAG"))
       std::fprintf(stderr,
-                   "[ detect  ] first frame: HSV gate %zu dots, contrast score %zu (%zu both), "
+                   "[ detect  ] first frame: HSV gate %zu dots, contrast score %zu, "
                    "reduced chroma %d, axis %.0f %.0f %.0f, box %d px, chroma fine share %.3f\n",
-                   n_hsv, n_score, n_both, reduced_ ? 1 : 0, axis_[0], axis_[1], axis_[2],
+                   n_hsv, n_score, reduced_ ? 1 : 0, axis_[0], axis_[1], axis_[2],
                    box_half_px_, chroma_fine_share_);
   }
   if (auto_step_) {

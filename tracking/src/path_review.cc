@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <map>
 #include <optional>
 #include <vector>
 
@@ -13,8 +12,6 @@
 namespace mirrorcap::internal {
 
 namespace {
-
-bool Trusted(TrackStatus s) { return s == TrackStatus::kTracked || s == TrackStatus::kManual; }
 
 double Median(std::vector<double>& v) {
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -31,6 +28,7 @@ PathReviewReport ReviewTakePaths(const TrackerOptions& opt, int from, int to, Tr
   const std::vector<std::string> labels = tracks->Markers();
   const int nf = to - from + 1, nm = static_cast<int>(labels.size());
   const int k_near = std::max(1, opt.path_review_neighbours);
+  const bool diag = std::getenv("MIRRORCAP_PATH_DIAG") != nullptr;
   for (const std::string& view : tracks->Views()) {
     // Trusted positions [frame][marker] of this view.
     std::vector<std::vector<std::optional<cv::Point2d>>> pos(
@@ -39,7 +37,7 @@ PathReviewReport ReviewTakePaths(const TrackerOptions& opt, int from, int to, Tr
     for (int f = 0; f < nf; ++f)
       for (int m = 0; m < nm; ++m) {
         const Observation* o = tracks->Find(from + f, view, labels[m]);
-        if (o && Trusted(o->status)) {
+        if (o && IsObserved(o->status)) {
           pos[f][m] = cv::Point2d(o->u_px, o->v_px);
           manual[f][m] = o->status == TrackStatus::kManual;
         }
@@ -100,7 +98,7 @@ PathReviewReport ReviewTakePaths(const TrackerOptions& opt, int from, int to, Tr
           const int frame = from + f;
           if (manual[f][m] || frame < flag_from || frame > flag_to) continue;
           if (!which.empty() && !which.count({view, labels[m]})) continue;
-          if (std::getenv("MIRRORCAP_PATH_DIAG"))
+          if (diag)
             std::fprintf(stderr, "[ path    ] flagged frame %d view %s marker %s residual %.2f px\n",
                          frame, view.c_str(), labels[m].c_str(), r);
           Observation o = *tracks->Find(frame, view, labels[m]);

@@ -35,8 +35,6 @@ struct Pairing {
   double offset_mm = 0;           // signed depth of the point beyond its neighbours' surface
 };
 
-bool Trusted(TrackStatus s) { return s == TrackStatus::kTracked || s == TrackStatus::kManual; }
-
 std::optional<Triangulation> Triangulate(const Rig& rig, const std::vector<Row>& rows) {
   std::vector<int> views;
   std::vector<cv::Point2d> px;
@@ -52,7 +50,7 @@ std::vector<Pairing> FramePairings(const Rig& rig, const std::vector<Observation
                                    double tol3_px) {
   std::map<int, std::vector<Row>> by_marker;
   for (const Observation& o : rows) {
-    if (!Trusted(o.status)) continue;
+    if (!IsObserved(o.status)) continue;
     const int v = rig.ViewIndex(o.view);
     if (v < 0) continue;
     by_marker[marker_index.at(o.marker)].push_back({v, {o.u_px, o.v_px}, o.status, o.view});
