@@ -16,6 +16,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "mirrorcap/common/errors.h"
+#include "cpu_features.h"
 
 
 namespace mirrorcap {
@@ -999,10 +1000,6 @@ inline void SampleMap(const cv::Mat& map, float qx, float qy, float* out) {
 
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
 #define MIRRORCAP_RATIO_AVX2 __attribute__((target("avx2,fma")))
-bool HasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
-}
 
 // Eight (x, y) pairs, interleaved, into an x and a y vector.
 MIRRORCAP_RATIO_AVX2 inline void Deinterleave8(const float* p, __m256& x, __m256& y) {

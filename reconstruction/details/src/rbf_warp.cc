@@ -11,6 +11,7 @@
 #include <Eigen/Eigenvalues>
 
 #include "mirrorcap/common/errors.h"
+#include "cpu_features.h"
 
 namespace mirrorcap {
 
@@ -94,10 +95,6 @@ template <int K>
 MIRRORCAP_AVX2 void KernelRowSumsAvx2(MIRRORCAP_KERNEL_ROW_SUMS_ARGS) { MIRRORCAP_KERNEL_ROW_SUMS_BODY(K) }
 template <int K>
 MIRRORCAP_AVX2 void KernelRowAvx2(MIRRORCAP_KERNEL_ROW_ARGS) { MIRRORCAP_KERNEL_ROW_BODY(K) }
-bool HasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
-}
 void KernelRowSums(int kernel, MIRRORCAP_KERNEL_ROW_SUMS_ARGS) {
   if (HasAvx2()) {
     kernel ? KernelRowSumsAvx2<1>(MIRRORCAP_KERNEL_ROW_SUMS_PASS) : KernelRowSumsAvx2<0>(MIRRORCAP_KERNEL_ROW_SUMS_PASS);
