@@ -4,7 +4,10 @@ mirrorcap_add_test(tracking_test
     ${CMAKE_CURRENT_LIST_DIR}/tracking_detect_test.cc
     ${CMAKE_CURRENT_LIST_DIR}/tracking_track_test.cc
     ${CMAKE_CURRENT_LIST_DIR}/tracking_session_test.cc
+    ${CMAKE_CURRENT_LIST_DIR}/tracking_stitch_test.cc
   LIBS mirrorcap_tracking opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+# The stitch test reaches the tracker's internal label_stitch.h.
+target_include_directories(tracking_test PRIVATE ${PROJECT_SOURCE_DIR}/tracking/src)
 
 # `mirrorcap track` end to end and its error paths (runs build/mirrorcap).
 if(TARGET mirrorcap)

@@ -10,6 +10,7 @@ add_library(mirrorcap_tracking
   src/surface_prior.cc
   src/take_review.cc
   src/path_review.cc
+  src/label_stitch.cc
   src/tracker.cc
   src/tracker_settings.cc
   src/corrections.cc

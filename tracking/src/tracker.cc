@@ -9,6 +9,7 @@
 
 #include "assignment.h"
 #include "surface_prior.h"
+#include "label_stitch.h"
 #include "path_review.h"
 #include "take_review.h"
 #include "mirrorcap/common/errors.h"
@@ -1296,12 +1297,21 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
   // No pairing stays trusted on its own two-view residual (take_review.h), no row that leaves
   // its path alone (path_review.h).
   int flagged = 0;
+  bool stitched = false;
+  if (rig) {
+    // One label per marker where the neutral frame gave one two (label_stitch.h); before the
+    // reviews, which then judge the merged rows too.
+    const internal::StitchReport st =
+        internal::StitchMirrorOnlyLabels(*rig, options, sum.first_frame, sum.last_frame, tracks);
+    sum.markers -= st.merged_labels;
+    stitched = st.merged_labels > 0;
+  }
   if (rig)
     flagged += internal::ReviewTakeIn3D(*rig, options, sum.first_frame, sum.last_frame, tracks)
                    .flagged_rows;
   flagged +=
       internal::ReviewTakePaths(options, sum.first_frame, sum.last_frame, tracks).flagged_rows;
-  if (flagged > 0) {
+  if (flagged > 0 || stitched) {
     sum.counts.clear();
     sum.flagged.clear();
     for (const Observation& o : tracks->All()) {
