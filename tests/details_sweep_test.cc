@@ -27,7 +27,8 @@
 // The table (every face, then median and worst) is printed; MIRRORCAP_SWEEP_DUMP=<dir> writes
 // each face's ratio, truth and normal map as PNGs; MIRRORCAP_SWEEP_FACES=0,3,7 runs only those;
 // MIRRORCAP_SWEEP_SET="refine.x=1 ratio.y=2" changes settings of the defaults path (as
-// `mirrorcap ratio --set`; a changed run prints only, it asserts nothing).
+// `mirrorcap ratio --set`; a changed run prints only, it asserts nothing);
+// MIRRORCAP_SWEEP_COLOUR=1 also prints each face's wcorr of the B, G, R ratio channels.
 // Documented in docs/details.md ("Face sweep").
 
 #include <algorithm>
@@ -250,6 +251,15 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
   const cv::Mat ht = HighPassIn(truth_l, eval, hp_sigma);
   f.wcorr = test_util::MaskedPearson(HighPassIn(dd.ratio_luma, eval, hp_sigma), ht, wrinkle);
   f.plain_wcorr = test_util::MaskedPearson(HighPassIn(dp.ratio_luma, eval, hp_sigma), ht, wrinkle);
+  if (std::getenv("MIRRORCAP_SWEEP_COLOUR")) {
+    // The colour ratio's channels against the truth's wrinkles, as wcorr (the table scores the
+    // luminance only; the disc fill treats the colour's chroma differently, docs/details.md).
+    std::vector<cv::Mat> c3;
+    cv::split(dd.ratio, c3);
+    double cw[3];
+    for (int k = 0; k < 3; ++k) cw[k] = test_util::MaskedPearson(HighPassIn(c3[k], eval, hp_sigma), ht, wrinkle);
+    std::printf("face %d colour wcorr B %.3f G %.3f R %.3f\n", index, cw[0], cw[1], cw[2]);
+  }
   {
     // Ceiling: the exact correspondence where the truth has one (the RBF map elsewhere).
     cv::Mat map(eval.size(), CV_32FC2, cv::Scalar(-1, -1)), warped, f0, f1, lr;
@@ -413,8 +423,10 @@ TEST(DetailsSweep, FacesNeverSeenMeetTheGoals) {
   // Goal < 10 % of the face dropped as unregistered; held at ~14 % (face 3).
   EXPECT_LT(hi(&Figures::drop), 0.16);
   // Goal: filled discs differ from their surroundings by less than the noise (< 1); held at
-  // ~11.5 (face 11: pores at twice the contrast, JPEG 80).
-  EXPECT_LT(hi(&Figures::disc), 13.0);
-  // Goal: no bump where a marker was; held at ~3.1 deg.
-  EXPECT_LT(hi(&Figures::bump), 3.5);
+  // ~5.1 (face 4: the ratio around one dot is itself 5 % too dark, the fill only carries it;
+  // ~11.2 on face 11 before the chroma guard and the luminance fill's weights).
+  EXPECT_LT(hi(&Figures::disc), 6.0);
+  // Goal: no bump where a marker was; held at ~2.7 deg (face 5: a disc on a wrinkle's slope;
+  // ~3.1 on face 11 before the luminance fill's weights).
+  EXPECT_LT(hi(&Figures::bump), 3.0);
 }

@@ -110,6 +110,10 @@ double EstimateMarkerRadius(const cv::Mat& image_bgr, const std::vector<cv::Poin
 
 namespace {
 
+// Width of the band past the marker discs whose colour (not luminance) the ratio's disc fill
+// replaces, px (docs/details.md, step 2).
+constexpr int kChromaGuardPx = 2;
+
 // Fill of holes from their surroundings, precomputed once per hole layout: every hole pixel
 // looks along 8 directions for the first pixel outside the holes and takes an inverse-distance
 // weighted mean of those (a Shepard interpolation of the hole's rim). Applied per frame it
@@ -204,6 +208,81 @@ void ApplyFill(const FillStencil& st, cv::Mat& img) {
     case 3: ApplyFillT<3>(st, p); break;
     case 4: ApplyFillT<4>(st, p); break;
     default: CV_Error(cv::Error::StsBadArg, "ApplyFill: 1-4 channels");
+  }
+}
+
+// Per-tap weights for the luminance channel (3) of the ratio's fill: each hole's geometric
+// weights, those of its taps darker in the neutral than the median of its taps scaled by
+// (den / median)^2 (den = neutral + 1 level, the ratio's denominator), renormalised. The ratio's
+// noise at a tap grows as 1 / den, and where JPEG undershoots next to a dot (a dark ring of a
+// few levels on dark skin) its quotient is a bias of +50-200 % that the fill spread over the
+// disc. Taps at or above the median keep their weight (a wrinkle's taps are not outvoted).
+std::vector<float> LumaFillWeights(const FillStencil& st, const cv::Mat& den4) {
+  CV_Assert(den4.type() == CV_32FC4 && den4.isContinuous() && den4.cols == st.cols);
+  const float* den = den4.ptr<float>();
+  std::vector<float> w(st.weight.size());
+  std::vector<float> d;
+  for (size_t k = 0; k < st.hole.size(); ++k) {
+    const int b = st.begin[k], e = st.begin[k + 1];
+    d.clear();
+    for (int t = b; t < e; ++t) d.push_back(den[4 * static_cast<size_t>(st.tap[t]) + 3]);
+    std::vector<float> sorted = d;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const double med = sorted[sorted.size() / 2];
+    double sum = 0;
+    for (int t = b; t < e; ++t) {
+      const double f = std::min(1.0, d[t - b] / med);
+      w[t] = static_cast<float>(st.weight[t] * f * f);
+      sum += w[t];
+    }
+    for (int t = b; t < e; ++t) w[t] = static_cast<float>(w[t] / sum);
+  }
+  return w;
+}
+
+// The fill of channel `c` only of a continuous CV_32FC4 image, with per-tap weights `w` (the
+// stencil's layout; each hole's sum 1), as v0 + sum w_j (v_j - v0): a constant stays constant.
+void ApplyFillChannel(const FillStencil& st, const std::vector<float>& w, cv::Mat& img, int c) {
+  CV_Assert(img.type() == CV_32FC4 && img.isContinuous() && img.cols == st.cols);
+  float* p = img.ptr<float>();
+  for (size_t k = 0; k < st.hole.size(); ++k) {
+    const int b = st.begin[k], e = st.begin[k + 1];
+    const float v0 = p[4 * static_cast<size_t>(st.tap[b]) + c];
+    float acc = 0;
+    for (int t = b + 1; t < e; ++t) acc += w[t] * (p[4 * static_cast<size_t>(st.tap[t]) + c] - v0);
+    p[4 * static_cast<size_t>(st.hole[k]) + c] = v0 + acc;
+  }
+}
+
+// The chroma fill of the ratio's B, G, R channels (CV_32FC4 B, G, R, luminance): each of them
+// minus the luminance channel, interpolated from the stencil's taps, plus the pixel's own
+// luminance channel: o_c = o_L + sum_j w_j (v_c - v_L)_j. Shading (wrinkles) changes the four
+// channels alike and stays in o_L; what the dot's colour adds to one channel does not.
+void ApplyChromaFill(const FillStencil& st, cv::Mat& img) {
+  CV_Assert(img.type() == CV_32FC4 && img.isContinuous() && img.cols == st.cols);
+  float* p = img.ptr<float>();
+  for (size_t k = 0; k < st.hole.size(); ++k) {
+    const int b = st.begin[k], e = st.begin[k + 1];
+#if defined(__SSE2__)
+    __m128 acc = _mm_setzero_ps();
+    for (int t = b; t < e; ++t) {
+      const __m128 v = _mm_loadu_ps(p + static_cast<size_t>(st.tap[t]) * 4);
+      const __m128 l = _mm_shuffle_ps(v, v, _MM_SHUFFLE(3, 3, 3, 3));
+      acc = _mm_add_ps(acc, _mm_mul_ps(_mm_set1_ps(st.weight[t]), _mm_sub_ps(v, l)));
+    }
+    float* o = p + static_cast<size_t>(st.hole[k]) * 4;
+    float a[4];
+    _mm_storeu_ps(a, acc);
+    for (int c = 0; c < 3; ++c) o[c] = o[3] + a[c];
+#else
+    float acc[3] = {0, 0, 0};
+    for (int t = b; t < e; ++t) {
+      const float* v = p + static_cast<size_t>(st.tap[t]) * 4;
+      for (int c = 0; c < 3; ++c) acc[c] += st.weight[t] * (v[c] - v[3]);
+    }
+    float* o = p + static_cast<size_t>(st.hole[k]) * 4;
+    for (int c = 0; c < 3; ++c) o[c] = o[3] + acc[c];
+#endif
   }
 }
 
@@ -380,6 +459,8 @@ struct RatioExtractor::Impl {
   double noise_sigma = 1;  // luminance noise sd, levels
   cv::Mat log_luma0;     // CV_32F ln of the neutral's luminance over roi
   FillStencil holes;     // neutral marker discs, roi layout
+  std::vector<float> holes_luma_w;  // the ratio's luminance fill weights over `holes` (LumaFillWeights)
+  FillStencil chroma_holes;  // the discs grown by kChromaGuardPx: the ratio's chroma fill
   cv::Mat holes_roi;     // CV_8U the discs over roi
   cv::Mat highpass0;     // CV_8U log-intensity high-pass of the neutral (flow input, flow scale)
   cv::Mat texture_w;     // CV_32F flow weights at flow scale: texture strength inside the mask
@@ -688,6 +769,15 @@ RatioExtractor::RatioExtractor(const cv::Mat& neutral_bgr, const MarkerSet& neut
         d[4 * x + 3] = LumaOf(p[3 * x], p[3 * x + 1], p[3 * x + 2]) + 1.0f;
       }
     }
+  }
+  m.holes_luma_w = LumaFillWeights(m.holes, m.den_roi);
+  {
+    // The ratio's colour past the discs' tight rim: the dot's anti-aliased, JPEG-smeared
+    // (4:2:0 chroma) edge in either frame lies a pixel or two outside the neutral's footprint.
+    cv::Mat grown;
+    const int g = kChromaGuardPx;
+    cv::dilate(m.holes_roi, grown, cv::getStructuringElement(cv::MORPH_RECT, {2 * g + 1, 2 * g + 1}));
+    m.chroma_holes = BuildFillStencil(grown);
   }
   if (options.ratio.denoise_sigma_px > 0) {
     // Noise variance of the ratio deviation: both frames add sigma^2 / (F_0 + 1)^2, and the
@@ -1545,7 +1635,10 @@ const cv::Mat* Fill(RatioExtractor::Impl& m, const cv::Mat& conf, bool any_dropp
       }
     }
   }
-  ApplyFill(m.holes, dev);
+  // The discs: the luminance from the tight rim (its detail is the wrinkles'), the colour's
+  // chroma from past the guard band (its detail near a dot is the dot's edge).
+  ApplyFillChannel(m.holes, m.holes_luma_w, dev, 3);
+  ApplyChromaFill(m.chroma_holes, dev);
   const cv::Mat* final_dev = &dev;
   if (m.options.ratio.smooth_sigma_px > 0) {
     cv::GaussianBlur(dev, m.dev_s, {0, 0}, m.options.ratio.smooth_sigma_px);
