@@ -10,7 +10,9 @@
 // Size: MIRRORCAP_SWEEP_RIGS (default 20), MIRRORCAP_SWEEP_FRAMES (default 14),
 // MIRRORCAP_SWEEP_SEED (default 15), MIRRORCAP_SWEEP_SUPERSAMPLE (default 2) — the nightly
 // variant is e.g. MIRRORCAP_SWEEP_RIGS=60 MIRRORCAP_SWEEP_FRAMES=36.
-// MIRRORCAP_SWEEP_DIAG=1 prints every wrong trusted row and every far 3D point;
+// MIRRORCAP_SWEEP_DIAG=1 prints every wrong trusted row, every far 3D point, every marker with
+// two labels and why each missed dot is missed; MIRRORCAP_SWEEP_DETECT_DIAG=1 (or =<folder>)
+// the detector's own figures (DetectorDiag);
 // MIRRORCAP_SWEEP_ONLY=3,12 runs those rigs alone, MIRRORCAP_SWEEP_LOSSY=0 no lossy copies.
 
 #include <algorithm>
@@ -27,9 +29,12 @@
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
 #include "mirrorcap/sim/simulator.h"
+#include "mirrorcap/tracking/detector.h"
 #include "mirrorcap/tracking/marker_color.h"
 #include "mirrorcap/tracking/tracker.h"
 #include "mirrorcap/trajectories/reconstruct.h"
@@ -241,6 +246,27 @@ RunFigures Score(const std::string& name, const sim::FaceTake& take, const Track
   for (const auto& [label, k] : owner) ++labels_of[k];
   fig.labels = static_cast<int>(tracks.Markers().size());
   for (int k = 0; k < nm; ++k) fig.max_labels_per_marker = std::max(fig.max_labels_per_marker, labels_of[k]);
+  if (Diag())
+    for (int k = 0; k < nm; ++k) {
+      if (labels_of[k] < 2) continue;
+      std::string which;
+      for (const auto& [label, o] : owner)
+        if (o == k) {
+          int rows = 0;
+          std::string views;
+          for (const std::string& vn : tracks.Views()) {
+            int n = 0;
+            for (int f = 0; f < nf; ++f) {
+              const Observation* ob = tracks.Find(f, vn, label);
+              n += ob && IsObserved(ob->status);
+            }
+            if (n) views += " " + vn + ":" + std::to_string(n);
+            rows += n;
+          }
+          which += " " + label + " (" + views.substr(1) + ")";
+        }
+      std::printf("[ diag    ] %s: marker %d has labels%s\n", name.c_str(), k, which.c_str());
+    }
 
   // MIRRORCAP_SWEEP_DIAG_LABEL=M000: every row of that label, with the marker it sits on.
   if (const char* dl = std::getenv("MIRRORCAP_SWEEP_DIAG_LABEL"))
@@ -311,7 +337,25 @@ RunFigures Score(const std::string& name, const sim::FaceTake& take, const Track
         if (!Resolvable(take, rv, ms[k])) continue;
         seen[k] = true;
         ++fig.visible;
-        if (covered[k]) ++fig.tracked;
+        if (covered[k]) {
+          ++fig.tracked;
+          continue;
+        }
+        if (!Diag()) continue;
+        // Why a visible dot is not covered: a row of its own label on it but flagged (which
+        // status), a row of its label elsewhere, or no row of a label of its at all.
+        std::string why = "no row of its labels";
+        for (const auto& [label, o] : owner) {
+          if (o != k) continue;
+          const Observation* ob = tracks.Find(f, vn, label);
+          if (!ob) continue;
+          const double d = std::hypot(ob->u_px - ms[k].views[rv].center_px.x,
+                                      ob->v_px - ms[k].views[rv].center_px.y);
+          why = std::string(TrackStatusName(ob->status)) + (d <= 1.5 ? " on it" : " elsewhere");
+          if (d <= 1.5) break;
+        }
+        std::printf("[ missed  ] %s: frame %d view %s marker %d: %s\n", name.c_str(), f, vn.c_str(), k,
+                    why.c_str());
       }
     }
   }
@@ -375,6 +419,82 @@ struct Sweep {
   std::vector<RunFigures> lossless, h264, mjpeg;
 };
 
+// MIRRORCAP_SWEEP_DETECT_DIAG=1: the detector alone, before any tracking. Per frame its recall
+// (resolvable dots with a detection within 1.5 px), the dots whose detection is 1.5-4 px off,
+// and its detections on no dot; per take the share of detections more than 1.5 px off by the
+// detection's minor semi-axis, and their mean offset. With a folder as the value the frames
+// are written there too (3x, true centres green, detections red).
+void DetectorDiag(const std::string& name, const sim::FaceTake& take, const std::vector<cv::Mat>& images,
+                  const DetectorOptions& options, const std::string& folder) {
+  MarkerDetector det(take.rig.layout, options);
+  const char* bin_names[] = {"<1", "<1.5", "<2", "<3", ">=3"};
+  int by_minor[5][2] = {};  // [bin][all, off > 1.5 px]
+  double sum_dx = 0, sum_dy = 0;
+  int n_near = 0;
+  for (size_t f = 0; f < images.size(); ++f) {
+    const auto dets = det.Detect(images[f]);
+    const auto& ms = take.frames[f].markers;
+    int vis = 0, hit = 0, off = 0, stray = 0, total = 0;
+    for (size_t v = 0; v < dets.size(); ++v) {
+      const int rv = take.rig.rig.ViewIndex(take.rig.layout.views[v].name);
+      if (rv < 0) continue;
+      auto dist = [&](const Detection& d, const sim::MarkerFrameTruth& m) {
+        return std::hypot(d.u_px - m.views[rv].center_px.x, d.v_px - m.views[rv].center_px.y);
+      };
+      for (const auto& m : ms) {
+        if (!Resolvable(take, rv, m)) continue;
+        ++vis;
+        double best = 1e9;
+        for (const Detection& d : dets[v]) best = std::min(best, dist(d, m));
+        hit += best < 1.5;
+        off += best >= 1.5 && best < 4;
+      }
+      for (const Detection& d : dets[v]) {
+        ++total;
+        const sim::MarkerFrameTruth* nearest = nullptr;
+        double best = 1e9;
+        for (const auto& m : ms)
+          if (m.views[rv].visibility == sim::MarkerVisibility::kVisible && dist(d, m) < best)
+            best = dist(d, m), nearest = &m;
+        if (best >= 1.5) ++stray;
+        if (!nearest || best > 4) continue;
+        const int bin = d.minor_px < 1 ? 0 : d.minor_px < 1.5 ? 1 : d.minor_px < 2 ? 2 : d.minor_px < 3 ? 3 : 4;
+        by_minor[bin][0]++;
+        by_minor[bin][1] += best > 1.5;
+        sum_dx += d.u_px - nearest->views[rv].center_px.x;
+        sum_dy += d.v_px - nearest->views[rv].center_px.y;
+        ++n_near;
+      }
+    }
+    std::printf("[ detect  ] %s frame %zu: %d/%d dots (%.1f %%), %d more 1.5-4 px off, %d of %d on no dot%s\n",
+                name.c_str(), f, hit, vis, vis ? 100.0 * hit / vis : 0.0, off, stray, total,
+                det.reduced_chroma() ? ", reduced chroma" : "");
+    if (std::filesystem::is_directory(folder)) {
+      cv::Mat big;
+      cv::resize(images[f], big, {}, 3, 3, cv::INTER_NEAREST);
+      for (size_t v = 0; v < dets.size(); ++v) {
+        const int rv = take.rig.rig.ViewIndex(take.rig.layout.views[v].name);
+        for (const auto& m : ms)
+          if (rv >= 0 && m.views[rv].visibility == sim::MarkerVisibility::kVisible)
+            cv::circle(big, m.views[rv].center_px * 3, 2, {0, 255, 0}, -1);
+        for (const Detection& d : dets[v]) cv::circle(big, cv::Point2d(d.u_px, d.v_px) * 3, 4, {0, 0, 255}, 1);
+      }
+      std::string file = name.substr(0, 6) + (name.find("H.264") != std::string::npos   ? "_h264"
+                                              : name.find("MJPEG") != std::string::npos ? "_mjpeg"
+                                                                                        : "");
+      for (char& c : file)
+        if (c == ' ') c = '_';
+      cv::imwrite(folder + "/" + file + "_f" + std::to_string(f) + ".png", big);
+    }
+  }
+  std::string bins;
+  for (int b = 0; b < 5; ++b)
+    bins += std::string(b ? ", " : "") + bin_names[b] + " " + std::to_string(by_minor[b][1]) + "/" +
+            std::to_string(by_minor[b][0]);
+  std::printf("[ detect  ] %s: detections > 1.5 px off by minor semi-axis (px): %s; mean offset (%.3f, %.3f) px\n",
+              name.c_str(), bins.c_str(), n_near ? sum_dx / n_near : 0.0, n_near ? sum_dy / n_near : 0.0);
+}
+
 RunFigures TrackAndScore(const std::string& name, const sim::FaceTake& take,
                          const std::vector<cv::Mat>& images, const std::string& color) {
   TrackerOptions opt;
@@ -388,6 +508,7 @@ RunFigures TrackAndScore(const std::string& name, const sim::FaceTake& take,
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_THREE_VIEW_TOL_PX")) opt.review_three_view_tol_px = std::atof(t);
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_PATH_TOL_PX")) opt.path_review_tol_px = std::atof(t);
   if (const char* t = std::getenv("MIRRORCAP_SWEEP_MIN_CONTRAST")) opt.detector.min_marker_contrast = std::atof(t);
+  if (const char* dd = std::getenv("MIRRORCAP_SWEEP_DETECT_DIAG")) DetectorDiag(name, take, images, opt.detector, dd);
   ImagesSource src(images, take.rig.rig.image_size);
   Tracks2D tracks;
   const TrackRunSummary sum = RunAutomaticPass(src, take.rig.layout, &take.rig.rig, opt, 0, 0,
