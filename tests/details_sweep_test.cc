@@ -423,8 +423,8 @@ TEST(DetailsSweep, FacesNeverSeenMeetTheGoals) {
   // Goal < 10 % of the face dropped as unregistered; held at ~14 % (face 3).
   EXPECT_LT(hi(&Figures::drop), 0.16);
   // Goal: filled discs differ from their surroundings by less than the noise (< 1); held at
-  // ~5.1 (face 4: the ratio around one dot is itself 5 % too dark, the fill only carries it;
-  // ~11.2 on face 11 before the chroma guard and the luminance fill's weights).
+  // ~5.1 (face 4: a dot in a wrinkle's trough, rightly darker than its ring; ~11.2 on face 11
+  // before the chroma guard and the luminance fill's weights).
   EXPECT_LT(hi(&Figures::disc), 6.0);
   // Goal: no bump where a marker was; held at ~2.7 deg (face 5: a disc on a wrinkle's slope;
   // ~3.1 on face 11 before the luminance fill's weights).
