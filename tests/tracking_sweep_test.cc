@@ -351,7 +351,8 @@ RunFigures Score(const std::string& name, const sim::FaceTake& take, const Track
           if (!ob) continue;
           const double d = std::hypot(ob->u_px - ms[k].views[rv].center_px.x,
                                       ob->v_px - ms[k].views[rv].center_px.y);
-          why = std::string(TrackStatusName(ob->status)) + (d <= 1.5 ? " on it" : " elsewhere");
+          why = std::string(TrackStatusName(ob->status)) + (d <= 1.5 ? " on it" : " elsewhere") +
+                " (" + label + ")";
           if (d <= 1.5) break;
         }
         std::printf("[ missed  ] %s: frame %d view %s marker %d: %s\n", name.c_str(), f, vn.c_str(), k,

@@ -1,6 +1,8 @@
 #include "take_review.h"
 
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <optional>
 #include <string>
@@ -33,6 +35,8 @@ struct Pairing {
   Vouch vouch = Vouch::kNone;
   bool has_offset = false;
   double offset_mm = 0;           // signed depth of the point beyond its neighbours' surface
+  double surface_dist_mm = -1;    // distance from the surface's prediction (-1: none)
+  double surface_rms_mm = 0;      // how well the neighbours fit it
 };
 
 std::optional<Triangulation> Triangulate(const Rig& rig, const std::vector<Row>& rows) {
@@ -158,6 +162,8 @@ TakeReviewReport ReviewTakeIn3D(const Rig& rig, const TrackerOptions& opt, int f
         const auto s = prior.Predict(ray, key_px(p), p.marker);
         p.has_offset = s.has_value();
         if (s) p.offset_mm = (p.point_mm - s->point_mm).dot(ray.dir);
+        p.surface_dist_mm = s ? (s->point_mm - p.point_mm).norm() : -1;
+        p.surface_rms_mm = s ? s->fit_rms_mm : 0;
         if (s && (s->point_mm - p.point_mm).norm() <= opt.review_surface_tol_mm)
           p.vouch = Vouch::kSurface;
       }
@@ -243,6 +249,15 @@ TakeReviewReport ReviewTakeIn3D(const Rig& rig, const TrackerOptions& opt, int f
         if (p.vouch == Vouch::kSurface) ++rep.by_surface;
         if (p.vouch == Vouch::kTrajectory) ++rep.by_trajectory;
         if (p.vouch != Vouch::kNone) continue;
+      }
+      // MIRRORCAP_TAKE_DIAG=1: every pairing nobody vouched for, with its surface distance.
+      static const bool diag = std::getenv("MIRRORCAP_TAKE_DIAG") != nullptr;
+      if (diag) {
+        std::string views;
+        for (const Row& r : p.rows) views += " " + r.view_name;
+        std::fprintf(stderr, "[ take    ] frame %d %s:%s %s surface %.1f mm (fit %.1f)\n", f,
+                     marker.c_str(), views.c_str(), p.unusable ? "unusable" : "unvouched",
+                     p.surface_dist_mm, p.surface_rms_mm);
       }
       const bool has_front = [&] {
         for (const Row& r : p.rows)
