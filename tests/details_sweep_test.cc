@@ -24,11 +24,27 @@
 //             registration would reach on this face (printed, not asserted)
 //   bump      max over discs of the normal map's mean tilt in the disc minus that on its ring,
 //             deg (goal: no bump where a marker was)
+//   disc_vs_truth  the disc figure against the truth: max over discs and channels of
+//             |(disc - ring of the ratio) - (disc - ring of the TRUE ratio)| / the same noise sd.
+//             The take's truth has no ratio under a dot (1 there: face_mask leaves markers out),
+//             so the face is rendered a second time with no markers (markers place themselves
+//             from their own generator; the surface, albedo, lights and wrinkles are the same),
+//             whose frame-1 ratio is what the disc would show if the skin under it were seen
+//             (goal < 1: a real wrinkle through a dot is not counted as residue)
+//   bump_vs_truth  max over discs of (bump of the normal map - bump of the normal map of the
+//             marker-free truth ratio (channel mean, as the ratio figure's truth; same mask and
+//             NormalMapOptions)) at the same disc and ring, deg, signed as bump: a disc tilting
+//             more than the truth says (the simulator's wrinkle normals are the true surface, not
+//             the ratio's pseudo surface: another tilt scale). Biased low: the noise tilts the
+//             ring's normals (the truth has none) more than the smooth fill's. Discs or rings
+//             touching the face's outline, where the truth is 1, are left out of both figures.
 // The table (every face, then median and worst) is printed; MIRRORCAP_SWEEP_DUMP=<dir> writes
 // each face's ratio, truth and normal map as PNGs; MIRRORCAP_SWEEP_FACES=0,3,7 runs only those;
 // MIRRORCAP_SWEEP_SET="refine.x=1 ratio.y=2" changes settings of the defaults path (as
 // `mirrorcap ratio --set`; a changed run prints only, it asserts nothing);
-// MIRRORCAP_SWEEP_COLOUR=1 also prints each face's wcorr of the B, G, R ratio channels.
+// MIRRORCAP_SWEEP_COLOUR=1 also prints each face's wcorr of the B, G, R ratio channels;
+// MIRRORCAP_SWEEP_DISC_DIAG=1 prints every disc's disc and disc_vs_truth (channel, the ratio's
+// and the truth's disc - ring) and the mean tilts behind bump and bump_vs_truth.
 // Documented in docs/details.md ("Face sweep").
 
 #include <algorithm>
@@ -110,6 +126,8 @@ struct Rendered {
   sim::FaceTake take;
   cv::Mat frame0, frame1;  // what the details stage sees (JPEG copies where asked)
   MarkerSet markers0, markers1;
+  cv::Mat bare_ratio;      // frame 1's true ratio of the same face rendered without markers
+  cv::Mat bare_mask;       // that render's face_mask (no marker holes)
 };
 
 MarkerSet VisibleMarkers(const sim::FaceTake& t, int f) {
@@ -150,11 +168,18 @@ Rendered Render(const FaceSpec& f) {
   face.key_light_dir = f.key_light_dir;
   face.wrinkle_period_mm = f.wrinkle_period_mm;
   face.wrinkle_sharpness = f.wrinkle_sharpness;
-  Rendered r{sim::RenderFaceTake(rig, render, face), {}, {}, {}, {}};
+  Rendered r{sim::RenderFaceTake(rig, render, face), {}, {}, {}, {}, {}, {}};
   r.frame0 = Lossy(r.take.images[0], f.jpeg_quality);
   r.frame1 = Lossy(r.take.images[1], f.jpeg_quality);
   r.markers0 = VisibleMarkers(r.take, 0);
   r.markers1 = VisibleMarkers(r.take, 1);
+  // The truth under the dots (disc_vs_truth, bump_vs_truth): the same face with no markers.
+  // The dense truth always takes every S x S sample, so it matches the take's truth wherever
+  // that one has skin (checked in Measure).
+  face.markers = 0;
+  const sim::FaceTake bare = sim::RenderFaceTake(rig, render, face);
+  r.bare_ratio = bare.frames[1].ratio;
+  r.bare_mask = bare.face_mask;
   return r;
 }
 
@@ -189,6 +214,7 @@ DetailOptions SweepOptions() {
 
 struct Figures {
   double ratio = 0, rel = 0, wcorr = 0, drop = 0, corr_med = 0, corr_p90 = 0, disc = 0, bump = 0;
+  double disc_vs_truth = 0, bump_vs_truth = 0;  // against the marker-free truth (see the top)
   double plain_wcorr = 0;  // the plain RBF's wrinkle correlation (printed for reference)
   double ceiling = 0;      // the wrinkle correlation with the exact correspondence
   double groove_px = 0;
@@ -286,6 +312,28 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
   const cv::Mat normals = NormalsFromRatio(dd.ratio_luma, mask, NormalMapOptions{});
   std::vector<cv::Mat> ch;
   cv::split(dd.ratio, ch);
+  // The marker-free truth: its channels, its luminance (channel mean, as truth_l) and the
+  // normal map of that luminance over the same mask where the truth is defined (the marker-free
+  // face mask: the extractor's mask also takes a rim of the face's outline, where the truth is
+  // 1; a disc whose disc or ring touches that rim is left out of the two figures).
+  std::vector<cv::Mat> tch;
+  cv::split(r.bare_ratio, tch);
+  const cv::Mat bare_l = (tch[0] + tch[1] + tch[2]) / 3;
+  const cv::Mat truth_normals = NormalsFromRatio(bare_l, mask & r.bare_mask, NormalMapOptions{});
+  {
+    // Where the take's truth has skin, the marker-free render's truth is the same.
+    double diff = 0;
+    cv::Mat d3;
+    cv::absdiff(r.bare_ratio, truth, d3);
+    std::vector<cv::Mat> dk;
+    cv::split(d3, dk);
+    for (int k = 0; k < 3; ++k) {
+      double mx = 0;
+      cv::minMaxLoc(dk[k], nullptr, &mx, nullptr, nullptr, t.face_mask);
+      diff = std::max(diff, mx);
+    }
+    EXPECT_LT(diff, 1e-5) << "face " << index << ": the marker-free render's truth differs from the take's";
+  }
   const cv::Mat neutral = t.images[0];
   cv::Mat labels, dist, outside = holes == 0;
   cv::connectedComponents(holes, labels, 8, CV_32S);
@@ -307,8 +355,9 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
     }
     if ((comp & cv::Rect(0, 0, mask.cols, mask.rows)) != comp) continue;
     double in_s[3] = {0, 0, 0}, ring_s[3] = {0, 0, 0}, lev[3] = {0, 0, 0}, tilt_in = 0, tilt_ring = 0;
-    int n_in = 0, n_ring = 0;
-    bool inside = true;
+    double tin_s[3] = {0, 0, 0}, tring_s[3] = {0, 0, 0}, ttilt_in = 0, ttilt_ring = 0;  // the truth
+    int n_in = 0, n_ring = 0, n_off = 0;
+    bool inside = true, truth_there = true;  // truth_there: disc and ring all skin in the bare render
     for (int y = comp.y; y < comp.y + comp.height && inside; ++y)
       for (int x = comp.x; x < comp.x + comp.width; ++x) {
         const bool in = labels.at<int>(y, x) == id;
@@ -318,12 +367,17 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
         if (!mask.at<uchar>(y, x)) { inside = false; break; }
         const cv::Vec3f n = normals.at<cv::Vec3f>(y, x);
         const double tilt = std::acos(std::clamp(double(n[2]), -1.0, 1.0)) * 180 / CV_PI;
+        const cv::Vec3f tn = truth_normals.at<cv::Vec3f>(y, x);
+        const double ttilt = std::acos(std::clamp(double(tn[2]), -1.0, 1.0)) * 180 / CV_PI;
+        if (!r.bare_mask.at<uchar>(y, x)) { truth_there = false; ++n_off; }
         for (int k = 0; k < 3; ++k) (in ? in_s : ring_s)[k] += ch[k].at<float>(y, x);
-        if (in) { tilt_in += tilt; ++n_in; }
+        for (int k = 0; k < 3; ++k) (in ? tin_s : tring_s)[k] += tch[k].at<float>(y, x);
+        if (in) { tilt_in += tilt; ttilt_in += ttilt; ++n_in; }
         if (ring) {
           const cv::Vec3b b = neutral.at<cv::Vec3b>(y, x);
           for (int k = 0; k < 3; ++k) lev[k] += b[k];
           tilt_ring += tilt;
+          ttilt_ring += ttilt;
           ++n_ring;
         }
       }
@@ -331,8 +385,33 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
     for (int k = 0; k < 3; ++k) {
       const double noise_sd = std::sqrt(2.0) * spec.noise_sigma / std::max(lev[k] / n_ring, 1.0);
       f.disc = std::max(f.disc, std::abs(in_s[k] / n_in - ring_s[k] / n_ring) / noise_sd);
+      if (truth_there) {
+        const double step = in_s[k] / n_in - ring_s[k] / n_ring, tstep = tin_s[k] / n_in - tring_s[k] / n_ring;
+        f.disc_vs_truth = std::max(f.disc_vs_truth, std::abs(step - tstep) / noise_sd);
+      }
     }
     f.bump = std::max(f.bump, tilt_in / n_in - tilt_ring / n_ring);
+    if (truth_there) {
+      const double b = tilt_in / n_in - tilt_ring / n_ring, tb = ttilt_in / n_in - ttilt_ring / n_ring;
+      f.bump_vs_truth = std::max(f.bump_vs_truth, b - tb);  // signed, as bump: a disc tilting more
+    }
+    if (std::getenv("MIRRORCAP_SWEEP_DISC_DIAG")) {
+      // Per disc: the disc figure and its channel, the figure against the truth and its
+      // channel (with the ratio's and the truth's disc - ring there), and the mean tilts.
+      double dw = 0, tw = 0;
+      int dk = 0, tk = 0;
+      for (int k = 0; k < 3; ++k) {
+        const double noise_sd = std::sqrt(2.0) * spec.noise_sigma / std::max(lev[k] / n_ring, 1.0);
+        const double step = in_s[k] / n_in - ring_s[k] / n_ring, tstep = tin_s[k] / n_in - tring_s[k] / n_ring;
+        if (std::abs(step) / noise_sd > dw) { dw = std::abs(step) / noise_sd; dk = k; }
+        if (std::abs(step - tstep) / noise_sd > tw) { tw = std::abs(step - tstep) / noise_sd; tk = k; }
+      }
+      std::printf("face %d %s at (%d,%d) n %d/%d: disc %.2f (ch %d) vs_truth %.2f (ch %d: %+.4f, truth %+.4f) "
+                  "tilt disc %.2f ring %.2f truth disc %.2f ring %.2f deg; %d px off the marker-free face mask%s\n",
+                  index, label.c_str(), cx, cy, n_in, n_ring, dw, dk, tw, tk, in_s[tk] / n_in - ring_s[tk] / n_ring,
+                  tin_s[tk] / n_in - tring_s[tk] / n_ring, tilt_in / n_in, tilt_ring / n_ring, ttilt_in / n_in,
+                  ttilt_ring / n_ring, n_off, truth_there ? "" : " (not counted)");
+    }
   }
 
   if (const char* dump = std::getenv("MIRRORCAP_SWEEP_DUMP")) {
@@ -374,16 +453,16 @@ TEST(DetailsSweep, FacesNeverSeenMeetTheGoals) {
     for (int i = 0; i < static_cast<int>(Sweep().size()); ++i) which.push_back(i);
   }
   std::vector<Figures> all;
-  std::printf("face  size      skin      noise jpeg groove_px | ratio   rel    wcorr (plain) (ceil) drop   corr_med corr_p90 disc/noise bump_deg\n");
+  std::printf("face  size      skin      noise jpeg groove_px | ratio   rel    wcorr (plain) (ceil) drop   corr_med corr_p90 disc/noise bump_deg disc_vs_truth bump_vs_truth\n");
   for (int i : which) {
     const FaceSpec& spec = Sweep().at(i);
     const Rendered r = Render(spec);
     const Figures f = Measure(spec, r, i);
     all.push_back(f);
-    std::printf("%4d  %4dx%-4d %-9s %5.1f %4d %9.1f | %.4f %.3f %.3f (%.3f) (%.3f) %.3f %8.2f %8.2f %10.2f %8.2f\n", i,
+    std::printf("%4d  %4dx%-4d %-9s %5.1f %4d %9.1f | %.4f %.3f %.3f (%.3f) (%.3f) %.3f %8.2f %8.2f %10.2f %8.2f %13.2f %13.2f\n", i,
                 spec.width_px, spec.height_px, SkinLabel(spec.skin), spec.noise_sigma, spec.jpeg_quality,
                 f.groove_px, f.ratio, f.rel, f.wcorr, f.plain_wcorr, f.ceiling, f.drop, f.corr_med, f.corr_p90, f.disc,
-                f.bump);
+                f.bump, f.disc_vs_truth, f.bump_vs_truth);
     std::fflush(stdout);
   }
   auto col = [&](double Figures::*m) {
@@ -394,16 +473,16 @@ TEST(DetailsSweep, FacesNeverSeenMeetTheGoals) {
   auto med = [&](double Figures::*m) { return Quantile(col(m), 0.5); };
   auto hi = [&](double Figures::*m) { const auto v = col(m); return *std::max_element(v.begin(), v.end()); };
   auto lo = [&](double Figures::*m) { const auto v = col(m); return *std::min_element(v.begin(), v.end()); };
-  std::printf("median                                         | %.4f %.3f %.3f (%.3f) (%.3f) %.3f %8.2f %8.2f %10.2f %8.2f\n",
+  std::printf("median                                         | %.4f %.3f %.3f (%.3f) (%.3f) %.3f %8.2f %8.2f %10.2f %8.2f %13.2f %13.2f\n",
               med(&Figures::ratio), med(&Figures::rel), med(&Figures::wcorr), med(&Figures::plain_wcorr),
               med(&Figures::ceiling),
               med(&Figures::drop), med(&Figures::corr_med), med(&Figures::corr_p90), med(&Figures::disc),
-              med(&Figures::bump));
-  std::printf("worst                                          | %.4f %.3f %.3f (%.3f) (%.3f) %.3f %8.2f %8.2f %10.2f %8.2f\n",
+              med(&Figures::bump), med(&Figures::disc_vs_truth), med(&Figures::bump_vs_truth));
+  std::printf("worst                                          | %.4f %.3f %.3f (%.3f) (%.3f) %.3f %8.2f %8.2f %10.2f %8.2f %13.2f %13.2f\n",
               hi(&Figures::ratio), hi(&Figures::rel), lo(&Figures::wcorr), lo(&Figures::plain_wcorr),
               lo(&Figures::ceiling),
               hi(&Figures::drop), hi(&Figures::corr_med), hi(&Figures::corr_p90), hi(&Figures::disc),
-              hi(&Figures::bump));
+              hi(&Figures::bump), hi(&Figures::disc_vs_truth), hi(&Figures::bump_vs_truth));
   if (which.size() != Sweep().size() || std::getenv("MIRRORCAP_SWEEP_SET")) return;  // print only
   // Goals met on the worst face are asserted as goals; the others are held at today's level
   // (non-regression) with the goal in the comment. (Before the dot footprints and the
@@ -429,4 +508,14 @@ TEST(DetailsSweep, FacesNeverSeenMeetTheGoals) {
   // Goal: no bump where a marker was; held at ~2.7 deg (face 5: a disc on a wrinkle's slope;
   // ~3.1 on face 11 before the luminance fill's weights).
   EXPECT_LT(hi(&Figures::bump), 3.0);
+  // The disc figure against the marker-free truth (a real wrinkle through a dot is not
+  // residue, a real wrinkle the fill erases is). Goal < 1 on the worst face; held at ~4.4
+  // (face 4: dots the truth has 1-2.5 % brighter than their ring, filled up to 2 % darker;
+  // face 11's luminance halo ~3.7 next; 9 of the 14 faces are over 1, docs/details.md "Face sweep").
+  EXPECT_LT(hi(&Figures::disc_vs_truth), 5.0);
+  // The bump against the normal map of the marker-free truth ratio, signed as bump (a disc
+  // tilting more than the truth's disc does relative to its ring). Goal: no bump (< 1 deg on
+  // the worst face); held at ~3.4 deg (face 5: a wrinkle in the ring the fill carries into a
+  // disc the truth has flat between wrinkles).
+  EXPECT_LT(hi(&Figures::bump_vs_truth), 3.8);
 }
