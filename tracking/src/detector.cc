@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <cstdio>
 #include <cstdlib>
 
@@ -255,19 +257,33 @@ std::vector<Detection> Unique(std::vector<Detection> out) {
   return unique;
 }
 
-// Bounding boxes (x0 y0 x1 y1) of the labels 1..n-1 of a connected-components image.
-std::vector<cv::Vec4i> LabelBoxes(const cv::Mat& labels, int n) {
+// Bounding boxes (x0 y0 x1 y1) of the labels 1..n-1 of a connected-components image made
+// from `binary` (CV_8U): only the pixels set there are read, eight at a time skipped while
+// zero (most of a view is skin: reading every label was 5 % of a tracked frame).
+std::vector<cv::Vec4i> LabelBoxes(const cv::Mat& binary, const cv::Mat& labels, int n) {
   std::vector<cv::Vec4i> box(n, cv::Vec4i(INT32_MAX, INT32_MAX, -1, -1));
   for (int cy = 0; cy < labels.rows; ++cy) {
+    const uchar* brow = binary.ptr<uchar>(cy);
     const int* lrow = labels.ptr<int>(cy);
-    for (int cx = 0; cx < labels.cols; ++cx) {
-      const int l = lrow[cx];
-      if (!l) continue;
-      cv::Vec4i& b = box[l];
-      b[0] = std::min(b[0], cx);
-      b[1] = std::min(b[1], cy);
-      b[2] = std::max(b[2], cx);
-      b[3] = std::max(b[3], cy);
+    int cx = 0;
+    while (cx < labels.cols) {
+      if (cx + 8 <= labels.cols) {
+        uint64_t word;
+        std::memcpy(&word, brow + cx, sizeof(word));
+        if (word == 0) {
+          cx += 8;
+          continue;
+        }
+      }
+      const int end = std::min(cx + 8, labels.cols);
+      for (; cx < end; ++cx) {
+        if (!brow[cx]) continue;
+        cv::Vec4i& b = box[lrow[cx]];
+        b[0] = std::min(b[0], cx);
+        b[1] = std::min(b[1], cy);
+        b[2] = std::max(b[2], cx);
+        b[3] = std::max(b[3], cy);
+      }
     }
   }
   return box;
@@ -294,7 +310,7 @@ std::vector<Detection> MarkerDetector::DetectViewHsv(const cv::Mat& frame, int v
   const int n = cv::connectedComponents(coarse, labels, 8, CV_32S);
   std::vector<Detection> out;
   if (n <= 1) return out;
-  const std::vector<cv::Vec4i> box = LabelBoxes(labels, n);
+  const std::vector<cv::Vec4i> box = LabelBoxes(coarse, labels, n);
   const int pad = 5 + s;
   for (int l = 1; l < n; ++l) {
     const cv::Vec4i& b = box[l];
@@ -396,7 +412,7 @@ std::vector<Detection> MarkerDetector::DetectViewReduced(const cv::Mat& frame, i
   cv::Mat labels;
   const int n = cv::connectedComponents(cand, labels, 8, CV_32S);
   if (n <= 1) return out;
-  const std::vector<cv::Vec4i> box = LabelBoxes(labels, n);
+  const std::vector<cv::Vec4i> box = LabelBoxes(cand, labels, n);
   const int pad = 6;
   for (int l = 1; l < n; ++l) {
     const cv::Vec4i& b = box[l];

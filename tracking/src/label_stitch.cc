@@ -1,5 +1,7 @@
 #include "label_stitch.h"
 
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <memory>
 #include <string>
@@ -163,6 +165,13 @@ StitchReport StitchMirrorOnlyLabels(const Rig& rig, const TrackerOptions& option
                               to_frame, tol_px, options.association.surface_tol_mm, *tracks,
                               surfaces);
       if (fit.all_agree && fit.frames >= kMinFrames) fits.push_back(front_labels[fi]);
+    }
+    static const bool diag = std::getenv("MIRRORCAP_STITCH_DIAG") != nullptr;
+    if (diag) {
+      std::string f;
+      for (const std::string& l : fits) f += " " + l;
+      std::fprintf(stderr, "[ stitch  ] %s (%s): fits%s\n", ml.c_str(), rig.views[mv].name.c_str(),
+                   f.empty() ? " none" : f.c_str());
     }
     if (fits.size() != 1) continue;  // none, or rivals on one curve all take long: leave it
     takers[{fits[0], mv}].push_back(ml);

@@ -73,7 +73,11 @@ struct TrackState {
   bool doubt_flagged = false;  // this frame's "ambiguous" comes from `doubt` alone
 };
 
-double Dist(cv::Point2d a, cv::Point2d b) { return std::hypot(a.x - b.x, a.y - b.y); }
+// The plain root: pixel distances are far from overflow, and std::hypot's care is slow.
+double Dist(cv::Point2d a, cv::Point2d b) {
+  const double dx = a.x - b.x, dy = a.y - b.y;
+  return std::sqrt(dx * dx + dy * dy);
+}
 
 // One view's detections during a step, and which of them are already taken.
 struct ViewDetections {
@@ -151,6 +155,10 @@ struct Tracker::Impl {
   int cur_frame = -1;
   std::vector<cv::Mat> inner;  // per view, full-image mask eroded (occlusion test)
   cv::Mat prev_gray, gray;
+  // LK pyramids of prev_gray and gray, built once per frame when Flow first needs them (it is
+  // called per view and per step of the view; building them on every call was a third of a
+  // tracked frame's time).
+  std::vector<cv::Mat> prev_pyramid, pyramid;
   int last_frame = -1;
   std::set<std::pair<std::string, std::string>> editable;
 
@@ -252,13 +260,23 @@ struct Tracker::Impl {
     X_frame.clear();
     st.assign(NumViews(), {});
     gray.release();
+    pyramid.clear();
     UpdateGray(frame);
   }
 
   void UpdateGray(const cv::Mat& frame) {
     prev_gray = gray;
+    prev_pyramid = std::move(pyramid);
+    pyramid.clear();
     gray = cv::Mat();  // a fresh buffer: prev_gray keeps the old one
     cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+  }
+
+  const std::vector<cv::Mat>& Pyramid(const cv::Mat& image, std::vector<cv::Mat>& pyr) const {
+    if (pyr.empty())
+      cv::buildOpticalFlowPyramid(image, pyr, cv::Size(opt.flow_window_px, opt.flow_window_px),
+                                  opt.flow_levels);
+    return pyr;
   }
 
   // LK predictions for the given tracks (previous position -> this frame).
@@ -271,7 +289,7 @@ struct Tracker::Impl {
     for (const auto& p : from) p0.emplace_back(static_cast<float>(p.x), static_cast<float>(p.y));
     std::vector<uchar> ok;
     std::vector<float> err;
-    cv::calcOpticalFlowPyrLK(prev_gray, gray, p0, p1, ok, err,
+    cv::calcOpticalFlowPyrLK(Pyramid(prev_gray, prev_pyramid), Pyramid(gray, pyramid), p0, p1, ok, err,
                              cv::Size(opt.flow_window_px, opt.flow_window_px), opt.flow_levels,
                              cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03));
     for (size_t i = 0; i < from.size(); ++i)
