@@ -24,7 +24,7 @@ std::string FrontLabel(int k) {
 }  // namespace
 
 TEST(LabelStitch, MergesAMirrorOnlyLabelIntoItsFrontTrackAndNothingElse) {
-  const synth::SynthScene scene(60, true);
+  const synth::SynthScene scene(90, true);
   constexpr int kFrames = 8;
   const int left = scene.layout.ViewIndex("left"), front = scene.layout.ViewIndex("front");
   // Markers fully visible in the front and the left mirror on every frame.
@@ -37,12 +37,13 @@ TEST(LabelStitch, MergesAMirrorOnlyLabelIntoItsFrontTrackAndNothingElse) {
     }
     if (all) both.push_back(static_cast<int>(k));
   }
-  ASSERT_GE(both.size(), 3u);
-  const int a = both[0], b = both[1], c = both[2];
+  ASSERT_GE(both.size(), 4u);
+  const int a = both[0], b = both[1], c = both[2], e = both[3];
   // a: its left image under a mirror-only label all take long (the neutral frame left its
   // pairing out). b: also under a second label while its front label keeps it (a duplicate
   // detection: the front label is trusted there, so nothing may move). c: a mirror-only label
-  // for two frames only (too few to prove anything).
+  // for two frames only (too few to prove anything). e: like a, but its second label also has
+  // flagged front rows (a front label a person must look at: merging it would drop them).
   Tracks2D tracks;
   for (int f = 0; f < kFrames; ++f) {
     const auto tr = scene.Truth(0.3 * f);
@@ -53,11 +54,14 @@ TEST(LabelStitch, MergesAMirrorOnlyLabelIntoItsFrontTrackAndNothingElse) {
         Observation o{f, vn, FrontLabel(static_cast<int>(k)), tr.px[lv][k].x, tr.px[lv][k].y,
                       TrackStatus::kTracked};
         const bool mirror_only = static_cast<int>(lv) == left &&
-                                 (static_cast<int>(k) == a || (static_cast<int>(k) == c && f < 2));
+                                 (static_cast<int>(k) == a || static_cast<int>(k) == e ||
+                                  (static_cast<int>(k) == c && f < 2));
         if (mirror_only) {
           tracks.Set({f, vn, FrontLabel(static_cast<int>(k)), -1, -1, TrackStatus::kOccluded});
-          o.marker = static_cast<int>(k) == a ? "left-00" : "left-02";
+          o.marker = static_cast<int>(k) == a ? "left-00" : static_cast<int>(k) == e ? "left-03" : "left-02";
         }
+        if (static_cast<int>(lv) == front && static_cast<int>(k) == e)
+          tracks.Set({f, vn, "left-03", o.u_px + 0.3, o.v_px, TrackStatus::kAmbiguous});
         tracks.Set(o);
         if (static_cast<int>(lv) == left && static_cast<int>(k) == b) {
           o.marker = "left-01";
@@ -74,6 +78,9 @@ TEST(LabelStitch, MergesAMirrorOnlyLabelIntoItsFrontTrackAndNothingElse) {
   EXPECT_FALSE(has("left-00"));
   EXPECT_TRUE(has("left-01"));
   EXPECT_TRUE(has("left-02"));
+  EXPECT_TRUE(has("left-03"));
+  EXPECT_EQ(tracks.Find(0, "front", "left-03")->status, TrackStatus::kAmbiguous);
+  EXPECT_EQ(tracks.Find(0, "left", FrontLabel(e))->status, TrackStatus::kOccluded);
   for (int f = 0; f < kFrames; ++f) {
     const auto tr = scene.Truth(0.3 * f);
     const Observation* o = tracks.Find(f, "left", FrontLabel(a));

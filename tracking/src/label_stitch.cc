@@ -133,25 +133,35 @@ StitchReport StitchMirrorOnlyLabels(const Rig& rig, const TrackerOptions& option
   if (fv < 0) return rep;
   const double tol_px = options.association.epipolar_tol_px;
 
-  // Labels with trusted front rows, and mirror-only labels with the mirror view they live in.
+  // Labels with trusted front rows, and mirror-only labels with the mirror view they live in:
+  // trusted there, and with no row that has a position in any other view (a label whose front
+  // rows are all flagged is a front label a person must look at, not a mirror-only one; the
+  // merge removes every row of the label it merges).
+  struct Counts {
+    std::vector<int> trusted, placed;
+  };
+  std::map<std::string, Counts> counts;
+  for (const Observation& o : tracks->All()) {
+    const int v = rig.ViewIndex(o.view);
+    if (v < 0) continue;
+    Counts& c = counts[o.marker];
+    if (c.trusted.empty()) c.trusted.assign(rig.views.size(), 0), c.placed.assign(rig.views.size(), 0);
+    if (o.frame >= from_frame && o.frame <= to_frame && IsObserved(o.status)) ++c.trusted[v];
+    if (HasPosition(o.status)) ++c.placed[v];
+  }
   std::vector<std::string> front_labels;
   std::vector<std::pair<std::string, int>> mirror_only;
-  for (const std::string& label : tracks->Markers()) {
-    std::vector<int> trusted(rig.views.size(), 0);
-    for (int f = from_frame; f <= to_frame; ++f)
-      for (size_t v = 0; v < rig.views.size(); ++v)
-        trusted[v] += Trusted(*tracks, f, rig.views[v].name, label) != nullptr;
-    if (trusted[fv] > 0) {
+  for (const auto& [label, c] : counts) {
+    if (c.trusted[fv] > 0) {
       front_labels.push_back(label);
       continue;
     }
-    int best = -1;
-    for (size_t v = 0; v < rig.views.size(); ++v)
-      if (static_cast<int>(v) != fv && trusted[v] > 0) {
-        if (best >= 0) best = -2;  // in two mirrors already: not a mirror-only label
-        else best = static_cast<int>(v);
-      }
-    if (best >= 0) mirror_only.emplace_back(label, best);
+    int mirror = -1, placed_views = 0;
+    for (size_t v = 0; v < rig.views.size(); ++v) {
+      placed_views += c.placed[v] > 0;
+      if (static_cast<int>(v) != fv && c.trusted[v] > 0) mirror = static_cast<int>(v);
+    }
+    if (mirror >= 0 && placed_views == 1) mirror_only.emplace_back(label, mirror);
   }
 
   // Every mirror-only label's fitting front labels; a front label may take one per mirror.

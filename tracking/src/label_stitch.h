@@ -14,7 +14,9 @@
 // (surface_prior.h; on a still head a wrong partner can stay on the curve, but not on the
 // face), on at least kMinFrames frames; when exactly one front label fits, no other
 // mirror-only label fits that one, and it has no trusted row of its own in that mirror where
-// the mirror-only label is trusted. The merged rows keep their statuses; the 3D and path
+// the mirror-only label is trusted. A mirror-only label is trusted in one mirror and has no
+// row with a position in any other view (a label whose front rows are all flagged is for a
+// person to look at; merging would drop those rows). The merged rows keep their statuses; the 3D and path
 // reviews that follow judge them like any other.
 // Thread-safety: reentrant.
 
