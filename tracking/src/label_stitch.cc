@@ -166,7 +166,12 @@ StitchReport StitchMirrorOnlyLabels(const Rig& rig, const TrackerOptions& option
 
   // Every mirror-only label's fitting front labels; a front label may take one per mirror.
   std::map<std::pair<std::string, int>, std::vector<std::string>> takers;  // (front, view)
-  std::vector<std::pair<std::string, std::string>> merges;                 // mirror -> front
+  struct Merge {
+    std::string mirror_label;
+    int view;
+    std::string front_label;
+  };
+  std::vector<Merge> merges;
   FrameSurfaces surfaces(rig, fv, front_labels, tol_px, *tracks);
   for (const auto& [ml, mv] : mirror_only) {
     std::vector<std::string> fits;
@@ -185,17 +190,19 @@ StitchReport StitchMirrorOnlyLabels(const Rig& rig, const TrackerOptions& option
     }
     if (fits.size() != 1) continue;  // none, or rivals on one curve all take long: leave it
     takers[{fits[0], mv}].push_back(ml);
-    merges.emplace_back(ml, fits[0]);
+    merges.push_back({ml, mv, fits[0]});
   }
 
-  for (const auto& [ml, fl] : merges) {
-    int mv = -1;
-    for (const auto& [l, v] : mirror_only)
-      if (l == ml) mv = v;
+  // The merged labels' rows, from one read of the take (a merge touches only its own
+  // mirror-only label and, in that mirror, its front label, which no other merge takes).
+  std::map<std::string, std::vector<Observation>> rows_of;
+  for (const Merge& m : merges) rows_of[m.mirror_label];
+  for (const Observation& o : tracks->All())
+    if (auto it = rows_of.find(o.marker); it != rows_of.end()) it->second.push_back(o);
+  for (const auto& [ml, mv, fl] : merges) {
     if (takers[{fl, mv}].size() != 1) continue;  // two mirror-only labels fit one front label
     const std::string& mname = rig.views[mv].name;
-    for (const Observation& o : tracks->All()) {
-      if (o.marker != ml) continue;
+    for (const Observation& o : rows_of[ml]) {
       tracks->Erase(o.frame, o.view, o.marker);
       if (o.view != mname || !HasPosition(o.status)) continue;
       const Observation* have = tracks->Find(o.frame, o.view, fl);

@@ -164,8 +164,7 @@ TakeReviewReport ReviewTakeIn3D(const Rig& rig, const TrackerOptions& opt, int f
         if (s) p.offset_mm = (p.point_mm - s->point_mm).dot(ray.dir);
         p.surface_dist_mm = s ? (s->point_mm - p.point_mm).norm() : -1;
         p.surface_rms_mm = s ? s->fit_rms_mm : 0;
-        if (s && (s->point_mm - p.point_mm).norm() <= opt.review_surface_tol_mm)
-          p.vouch = Vouch::kSurface;
+        if (s && p.surface_dist_mm <= opt.review_surface_tol_mm) p.vouch = Vouch::kSurface;
       }
     }
   }
