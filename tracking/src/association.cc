@@ -63,22 +63,18 @@ std::vector<cv::Point2d> EpipolarCurve(const Rig& rig, int from_view, cv::Point2
   return curve;
 }
 
-namespace {
-// Pixel distances are far from overflow: the plain root (std::hypot's care costs 3-4 % of a
-// tracked frame).
-double Norm2d(double dx, double dy) { return std::sqrt(dx * dx + dy * dy); }
-}  // namespace
-
+// Pixel distances: cv::norm of a point is the plain root (std::hypot's care against overflow
+// cost 3-4 % of a tracked frame).
 double DistanceToCurve(const std::vector<cv::Point2d>& curve, cv::Point2d p) {
   double best = std::numeric_limits<double>::infinity();
-  if (curve.size() == 1) return Norm2d(curve[0].x - p.x, curve[0].y - p.y);
+  if (curve.size() == 1) return cv::norm(curve[0] - p);
   for (size_t i = 0; i + 1 < curve.size(); ++i) {
     const cv::Point2d a = curve[i], b = curve[i + 1];
     const cv::Point2d ab = b - a;
     const double len2 = ab.dot(ab);
     const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
     const cv::Point2d q = a + t * ab;
-    best = std::min(best, Norm2d(q.x - p.x, q.y - p.y));
+    best = std::min(best, cv::norm(q - p));
   }
   return best;
 }
@@ -112,7 +108,7 @@ std::optional<Triangulation> TriangulatePixels(const Rig& rig, const std::vector
   for (size_t i = 0; i < views.size(); ++i) {
     auto p = rig.Project(views[i], *X);
     if (!p) return std::nullopt;
-    t.max_error_px = std::max(t.max_error_px, Norm2d(p->x() - pixels[i].x, p->y() - pixels[i].y));
+    t.max_error_px = std::max(t.max_error_px, cv::norm(cv::Point2d(p->x(), p->y()) - pixels[i]));
   }
   return t;
 }
@@ -140,8 +136,8 @@ std::vector<std::vector<PairCandidate>> FindPairCandidates(
       auto pf = rig.Project(front_view, *X);
       auto pm = rig.Project(mirror_view, *X);
       if (!pf || !pm) continue;
-      const double err = std::max(Norm2d(pf->x() - front[i].x, pf->y() - front[i].y),
-                                  Norm2d(pm->x() - mirror[j].x, pm->y() - mirror[j].y));
+      const double err = std::max(cv::norm(cv::Point2d(pf->x(), pf->y()) - front[i]),
+                                  cv::norm(cv::Point2d(pm->x(), pm->y()) - mirror[j]));
       if (err > opt.epipolar_tol_px) continue;
       out[i].push_back({j, err, *X});
     }

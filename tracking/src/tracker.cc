@@ -73,11 +73,9 @@ struct TrackState {
   bool doubt_flagged = false;  // this frame's "ambiguous" comes from `doubt` alone
 };
 
-// The plain root: pixel distances are far from overflow, and std::hypot's care is slow.
-double Dist(cv::Point2d a, cv::Point2d b) {
-  const double dx = a.x - b.x, dy = a.y - b.y;
-  return std::sqrt(dx * dx + dy * dy);
-}
+// cv::norm of a point is the plain root: pixel distances are far from overflow, and
+// std::hypot's care is slow.
+double Dist(cv::Point2d a, cv::Point2d b) { return cv::norm(a - b); }
 
 // One view's detections during a step, and which of them are already taken.
 struct ViewDetections {
@@ -272,7 +270,8 @@ struct Tracker::Impl {
     cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
   }
 
-  const std::vector<cv::Mat>& Pyramid(const cv::Mat& image, std::vector<cv::Mat>& pyr) const {
+  // `pyr` (prev_pyramid or pyramid) for `image`, built if it is not yet.
+  const std::vector<cv::Mat>& Pyramid(const cv::Mat& image, std::vector<cv::Mat>& pyr) {
     if (pyr.empty())
       cv::buildOpticalFlowPyramid(image, pyr, cv::Size(opt.flow_window_px, opt.flow_window_px),
                                   opt.flow_levels);
@@ -1223,6 +1222,20 @@ void SortFlagged(TrackRunSummary* sum) {
             });
 }
 
+// The summary's counts and flagged rows taken again from the rows of its frames (of the
+// `which` tracks, all when empty), after a review changed statuses; sorted as SortFlagged.
+void RecountSummary(const Tracks2D& tracks, const std::set<std::pair<std::string, std::string>>& which,
+                    TrackRunSummary* sum) {
+  sum->counts.clear();
+  sum->flagged.clear();
+  for (int f = sum->first_frame; f <= sum->last_frame; ++f)
+    for (const Observation& o : tracks.AtFrame(f)) {
+      if (!which.empty() && !which.count({o.view, o.marker})) continue;
+      sum->counts[o.status]++;
+      if (NeedsReview(o.status)) sum->flagged.push_back(o);
+    }
+}
+
 void CheckRange(const FrameSource& source, int from, int to, const std::string& what) {
   const int n = source.FrameCount();
   Require(from >= 0 && to < n && from <= to, source.Describe(),
@@ -1329,14 +1342,7 @@ TrackRunSummary RunAutomaticPass(FrameSource& source, const ViewLayout& layout, 
                    .flagged_rows;
   flagged +=
       internal::ReviewTakePaths(options, sum.first_frame, sum.last_frame, tracks).flagged_rows;
-  if (flagged > 0 || stitched) {
-    sum.counts.clear();
-    sum.flagged.clear();
-    for (const Observation& o : tracks->All()) {
-      sum.counts[o.status]++;
-      if (NeedsReview(o.status)) sum.flagged.push_back(o);
-    }
-  }
+  if (flagged > 0 || stitched) RecountSummary(*tracks, {}, &sum);
   return sum;
 }
 
@@ -1418,16 +1424,7 @@ TrackRunSummary Retrack(FrameSource& source, const ViewLayout& layout, const Rig
   flagged += internal::ReviewTakePaths(options, 0, tracks->FrameCount() - 1, tracks,
                                        sum.first_frame, sum.last_frame, which)
                  .flagged_rows;
-  if (flagged > 0) {
-    sum.counts.clear();
-    sum.flagged.clear();
-    for (int f = sum.first_frame; f <= sum.last_frame; ++f)
-      for (const Observation& o : tracks->AtFrame(f)) {
-        if (!which.empty() && !which.count({o.view, o.marker})) continue;
-        sum.counts[o.status]++;
-        if (NeedsReview(o.status)) sum.flagged.push_back(o);
-      }
-  }
+  if (flagged > 0) RecountSummary(*tracks, which, &sum);
   return sum;
 }
 
