@@ -382,13 +382,14 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
         }
       }
     if (!inside || n_in == 0 || n_ring == 0) continue;
+    // Per channel: the noise sd, the ratio's disc - ring step and the truth's.
+    double noise_sd[3], step[3], tstep[3];
     for (int k = 0; k < 3; ++k) {
-      const double noise_sd = std::sqrt(2.0) * spec.noise_sigma / std::max(lev[k] / n_ring, 1.0);
-      f.disc = std::max(f.disc, std::abs(in_s[k] / n_in - ring_s[k] / n_ring) / noise_sd);
-      if (truth_there) {
-        const double step = in_s[k] / n_in - ring_s[k] / n_ring, tstep = tin_s[k] / n_in - tring_s[k] / n_ring;
-        f.disc_vs_truth = std::max(f.disc_vs_truth, std::abs(step - tstep) / noise_sd);
-      }
+      noise_sd[k] = std::sqrt(2.0) * spec.noise_sigma / std::max(lev[k] / n_ring, 1.0);
+      step[k] = in_s[k] / n_in - ring_s[k] / n_ring;
+      tstep[k] = tin_s[k] / n_in - tring_s[k] / n_ring;
+      f.disc = std::max(f.disc, std::abs(step[k]) / noise_sd[k]);
+      if (truth_there) f.disc_vs_truth = std::max(f.disc_vs_truth, std::abs(step[k] - tstep[k]) / noise_sd[k]);
     }
     f.bump = std::max(f.bump, tilt_in / n_in - tilt_ring / n_ring);
     if (truth_there) {
@@ -401,15 +402,13 @@ Figures Measure(const FaceSpec& spec, const Rendered& r, int index) {
       double dw = 0, tw = 0;
       int dk = 0, tk = 0;
       for (int k = 0; k < 3; ++k) {
-        const double noise_sd = std::sqrt(2.0) * spec.noise_sigma / std::max(lev[k] / n_ring, 1.0);
-        const double step = in_s[k] / n_in - ring_s[k] / n_ring, tstep = tin_s[k] / n_in - tring_s[k] / n_ring;
-        if (std::abs(step) / noise_sd > dw) { dw = std::abs(step) / noise_sd; dk = k; }
-        if (std::abs(step - tstep) / noise_sd > tw) { tw = std::abs(step - tstep) / noise_sd; tk = k; }
+        if (std::abs(step[k]) / noise_sd[k] > dw) { dw = std::abs(step[k]) / noise_sd[k]; dk = k; }
+        if (std::abs(step[k] - tstep[k]) / noise_sd[k] > tw) { tw = std::abs(step[k] - tstep[k]) / noise_sd[k]; tk = k; }
       }
       std::printf("face %d %s at (%d,%d) n %d/%d: disc %.2f (ch %d) vs_truth %.2f (ch %d: %+.4f, truth %+.4f) "
                   "tilt disc %.2f ring %.2f truth disc %.2f ring %.2f deg; %d px off the marker-free face mask%s\n",
-                  index, label.c_str(), cx, cy, n_in, n_ring, dw, dk, tw, tk, in_s[tk] / n_in - ring_s[tk] / n_ring,
-                  tin_s[tk] / n_in - tring_s[tk] / n_ring, tilt_in / n_in, tilt_ring / n_ring, ttilt_in / n_in,
+                  index, label.c_str(), cx, cy, n_in, n_ring, dw, dk, tw, tk, step[tk],
+                  tstep[tk], tilt_in / n_in, tilt_ring / n_ring, ttilt_in / n_in,
                   ttilt_ring / n_ring, n_off, truth_there ? "" : " (not counted)");
     }
   }
